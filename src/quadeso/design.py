@@ -1,0 +1,126 @@
+"""Linear design of the outer loop: state-feedback gains and ESO gains.
+
+The feedback-linearized plant is a chain of integrators per axis, eq. (26); state feedback (27)
+places its poles, and the ESO's gains come from the bandwidth parameterization (22)-(25).
+python-control does the pole placement and the analysis.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from quadeso.errors import ConfigError
+from quadeso.states import AXES, RELATIVE_DEGREE
+
+
+def integrator_chain(order: int) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of eq. (26): ``order`` integrators in series, input at the last one."""
+    a = np.diag(np.ones(order - 1), 1)
+    b = np.zeros((order, 1))
+    b[-1, 0] = 1.0
+    return a, b
+
+
+@dataclass(frozen=True, slots=True)
+class StateFeedbackGains:
+    """Gains of the state feedback (27), v = -K w + G R, per axis.
+
+    Attributes
+    ----------
+    k : tuple of tuples
+        K_j for j = x, y, z (4 entries each, acting on [q, q', q'', q''']) and psi (2 entries,
+        acting on [psi, psi']).
+    g : tuple of float
+        Feed-forward gain G_j of each axis.
+    """
+
+    k: tuple[tuple[float, ...], ...]
+    g: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.k) != 4 or len(self.g) != 4:
+            raise ConfigError("state-feedback gains need K and G for the four axes x, y, z, psi")
+        for axis, kj, r in zip(AXES, self.k, RELATIVE_DEGREE, strict=True):
+            if len(kj) != r:
+                raise ConfigError(f"K_{axis} needs {r} entries (one per state of the axis), "
+                                  f"got {len(kj)}")
+            if not all(math.isfinite(v) for v in kj):
+                raise ConfigError(f"K_{axis} has a non-finite entry: {kj}")
+            poles = closed_loop_poles(kj)
+            if np.max(poles.real) >= 0:
+                raise ConfigError(
+                    f"K_{axis} = {list(kj)} makes the {axis} loop unstable: closed-loop poles "
+                    f"{np.round(poles, 4).tolist()} (all need a negative real part)")
+        if not all(math.isfinite(v) for v in self.g):
+            raise ConfigError(f"G has a non-finite entry: {self.g}")
+
+    @classmethod
+    def from_k(cls, k: Sequence[Sequence[float]]) -> StateFeedbackGains:
+        """Gains K with G chosen for unit DC gain from R to the output (G_j = K_j[0])."""
+        k_t = tuple(tuple(float(v) for v in kj) for kj in k)
+        if len(k_t) != 4 or any(len(kj) == 0 for kj in k_t):
+            raise ConfigError("state-feedback gains need K for the four axes x, y, z, psi")
+        return cls(k=k_t, g=tuple(kj[0] for kj in k_t))
+
+    @classmethod
+    def from_poles(cls, translational: Sequence[complex],
+                   yaw: Sequence[complex]) -> StateFeedbackGains:
+        """Place the poles of each axis's loop (A - B K) with python-control.
+
+        ``translational`` (4 poles) is used for x, y and z, ``yaw`` (2 poles) for psi.  Repeated
+        poles are placed with Ackermann's formula (``control.acker``), distinct ones with
+        ``control.place``.
+        """
+        return cls.from_k([place_chain(translational, 4)] * 3 + [place_chain(yaw, 2)])
+
+
+def place_chain(poles: Sequence[complex], order: int) -> tuple[float, ...]:
+    """Feedback gain that gives the integrator chain of ``order`` the closed-loop ``poles``."""
+    poles = np.asarray(poles, dtype=complex)
+    if poles.shape != (order,):
+        raise ConfigError(f"need {order} poles for an axis of relative degree {order}, "
+                          f"got {poles.size}")
+    if np.max(poles.real) >= 0:
+        raise ConfigError(f"desired poles {poles.tolist()} are not all in the open left half-plane")
+    a, b = integrator_chain(order)
+    repeated = len(np.unique(np.round(poles, 12))) < order
+    k = control.acker(a, b, poles) if repeated else control.place(a, b, poles)
+    return tuple(float(v) for v in np.asarray(k).ravel())
+
+
+def closed_loop_poles(k: Sequence[float]) -> np.ndarray:
+    """Eigenvalues of A - B K for the integrator chain of len(k)."""
+    a, b = integrator_chain(len(k))
+    return np.linalg.eigvals(a - b @ np.asarray(k, dtype=float).reshape(1, -1))
+
+
+PAPER_GAINS = StateFeedbackGains.from_k([[81.0, 108.0, 54.0, 12.0]] * 3 + [[6.0, 9.0]])
+"""Section IV: K_x = K_y = K_z = [81 108 54 12] ((s + 3)^4) and K_psi = [6 9] on [psi, psi'].
+
+K_psi is applied literally, so the yaw loop is s^2 + 9 s + 6; Table I's psi IAE 2.3562 =
+1.5 * pi/2 is exactly that loop's IAE from an error of pi/2 (its IAE is 9/6 of the initial error).
+"""
+
+
+def eso_gains(order: int, omega: float) -> np.ndarray:
+    """Bandwidth-parameterized ESO gains, eqs. (22)-(25): beta_i = C(n, i) omega^i, i = 1..n."""
+    if order < 1:
+        raise ConfigError(f"ESO order must be >= 1, got {order}")
+    if not (isinstance(omega, int | float) and math.isfinite(omega) and omega > 0):
+        raise ConfigError(f"ESO bandwidth omega must be a positive finite number [rad/s], "
+                          f"got {omega!r}")
+    return np.array([math.comb(order, i) * float(omega) ** i for i in range(1, order + 1)])
+
+
+def eso_error_matrix(beta: Sequence[float]) -> np.ndarray:
+    """Matrix of the estimation-error dynamics (20)-(21): e' = A_e e (disturbance rate zero)."""
+    n = len(beta)
+    a = np.diag(np.ones(n - 1), 1)
+    a[:, 0] -= np.asarray(beta, dtype=float)
+    return a
+

@@ -1,0 +1,86 @@
+"""External disturbances: forces on the centre of mass and torques about the body axes."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quadeso.errors import ConfigError
+from quadeso.signals import Channel, Sine, pack_channels
+from quadeso.states import DISTURBANCE_CHANNELS
+
+
+def _zero() -> Channel:
+    return Channel()
+
+
+@dataclass(frozen=True, slots=True)
+class Disturbance:
+    """Disturbance forces T_x, T_y, T_z [N] (earth frame, eqs. (1)-(3)) and torques [N m].
+
+    Each channel is a constant plus a sum of sines (:class:`quadeso.signals.Channel`).
+    """
+
+    tx: Channel = field(default_factory=_zero)
+    ty: Channel = field(default_factory=_zero)
+    tz: Channel = field(default_factory=_zero)
+    tphi: Channel = field(default_factory=_zero)
+    ttheta: Channel = field(default_factory=_zero)
+    tpsi: Channel = field(default_factory=_zero)
+
+    @property
+    def channels(self) -> tuple[Channel, ...]:
+        """The six channels in the order of :data:`quadeso.states.DISTURBANCE_CHANNELS`."""
+        return (self.tx, self.ty, self.tz, self.tphi, self.ttheta, self.tpsi)
+
+    def __call__(self, t: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """Values (or ``order``-th derivatives) of the six channels at ``t``; shape (6, ...)."""
+        return np.array([ch(t, order) for ch in self.channels])
+
+    def pack(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Arrays (amplitude, frequency, phase, offset) for the numerical core."""
+        return pack_channels(self.channels)
+
+    @property
+    def has_roll_pitch_torque(self) -> bool:
+        """Whether a roll or pitch torque is present (it has no linearized-input counterpart)."""
+        return any(ch.offset != 0 or ch.terms for ch in (self.tphi, self.ttheta))
+
+
+def no_disturbance() -> Disturbance:
+    """Zero force and torque."""
+    return Disturbance()
+
+
+def paper_disturbance() -> Disturbance:
+    """Eq. (31) of the paper, taken literally.
+
+    T_x = T_y = 5 sin 0.5t + 2 sin 0.5t + 2 sin(2t + pi/2) + sin(3t - pi/3) and
+    T_z = 3 sin 1.5t + 2 sin 0.5t + 0.2 sin(t + pi/2) [N].  The first two terms of T_x are the
+    same sinusoid, so T_x holds 7 sin 0.5t; both are kept as written.
+    """
+    txy = Channel(terms=(Sine(5.0, 0.5), Sine(2.0, 0.5), Sine(2.0, 2.0, math.pi / 2),
+                         Sine(1.0, 3.0, -math.pi / 3)))
+    tz = Channel(terms=(Sine(3.0, 1.5), Sine(2.0, 0.5), Sine(0.2, 1.0, math.pi / 2)))
+    return Disturbance(tx=txy, ty=txy, tz=tz)
+
+
+def constant_disturbance(force: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                         torque: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Disturbance:
+    """A constant force [N] and torque [N m]."""
+    values = (*force, *torque)
+    if len(values) != 6:
+        raise ConfigError("a constant disturbance needs 3 force and 3 torque components")
+    return Disturbance(*(Channel(offset=float(v)) for v in values))
+
+
+DISTURBANCE_PRESETS = {
+    "paper": paper_disturbance,
+    "none": no_disturbance,
+}
+"""Named disturbances the CLI and scenario files accept."""
+
+__all__ = ["DISTURBANCE_CHANNELS", "DISTURBANCE_PRESETS", "Disturbance", "constant_disturbance",
+           "no_disturbance", "paper_disturbance"]

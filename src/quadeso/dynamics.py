@@ -1,0 +1,273 @@
+"""Nonlinear 6-DOF quadrotor model and its dynamic feedback linearization (numerical core).
+
+Everything here is a pure function of numbers and arrays, compiled by numba (see ``_jit``).
+
+Notation: eta = (phi, theta, psi) are the Euler angles, r3 = (alpha, beta, gamma) of eq. (7) is
+the thrust direction (third column of the rotation matrix R = Rz(psi) Ry(theta) Rx(phi)), and for
+the translational output q in {x, y, z} with direction component a in {alpha, beta, gamma}
+
+    q''   = (a zeta + T_q) / m - a_g [q = z]
+    q'''  = (a' zeta + a xi + T_q') / m,                    a' = J_a . eta'
+    q'''' = (a'' zeta + 2 a' xi + a u1_bar + T_q'') / m,    a'' = J_a . eta'' + eta'^T H_a eta'
+
+with J_a, H_a the gradient and Hessian of a with respect to eta.  Since eta'' is affine in the
+torques, q'''' = Delta_q . u_bar + b_q + T_q''/m: that is the decoupling matrix of eq. (11) and the
+drift b of eq. (12).  Its determinant is zeta^2 cos(phi) / (m^3 Ix Iy Iz), so it is singular only
+at zero thrust or at roll = +-pi/2 (the model (4)-(6) has no pitch singularity).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadeso._jit import jit
+from quadeso.params import GRAVITY, IXX, IYY, IZZ, MASS
+from quadeso.states import S
+
+
+@jit
+def thrust_direction(phi: float, theta: float, psi: float) -> tuple[np.ndarray, np.ndarray,
+                                                                       np.ndarray]:
+    """Thrust direction r3 = (alpha, beta, gamma), its Jacobian and Hessian in (phi, theta, psi).
+
+    Returns
+    -------
+    r3 : ndarray, shape (3,)
+        eq. (7).
+    jac : ndarray, shape (3, 3)
+        ``jac[a, i] = d r3[a] / d eta_i``.
+    hess : ndarray, shape (3, 3, 3)
+        ``hess[a, i, j] = d^2 r3[a] / d eta_i d eta_j`` (symmetric in i, j).
+    """
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    alpha = cf * st * cp + sf * sp
+    beta = cf * st * sp - sf * cp
+    gamma = cf * ct
+    r3 = np.array([alpha, beta, gamma])
+    jac = np.empty((3, 3))
+    # d/dphi: -r2 (minus the second column of R); d/dtheta: cos(phi) r1; d/dpsi: e3 x r3.
+    jac[0, 0] = -sf * st * cp + cf * sp
+    jac[1, 0] = -sf * st * sp - cf * cp
+    jac[2, 0] = -sf * ct
+    jac[0, 1] = cf * ct * cp
+    jac[1, 1] = cf * ct * sp
+    jac[2, 1] = -cf * st
+    jac[0, 2] = -beta
+    jac[1, 2] = alpha
+    jac[2, 2] = 0.0
+    hess = np.empty((3, 3, 3))
+    # alpha
+    hess[0, 0, 0] = -alpha
+    hess[0, 1, 1] = -cf * st * cp
+    hess[0, 2, 2] = -alpha
+    hess[0, 0, 1] = -sf * ct * cp
+    hess[0, 0, 2] = sf * st * sp + cf * cp
+    hess[0, 1, 2] = -cf * ct * sp
+    # beta
+    hess[1, 0, 0] = -beta
+    hess[1, 1, 1] = -cf * st * sp
+    hess[1, 2, 2] = -beta
+    hess[1, 0, 1] = -sf * ct * sp
+    hess[1, 0, 2] = -sf * st * cp + cf * sp
+    hess[1, 1, 2] = cf * ct * cp
+    # gamma
+    hess[2, 0, 0] = -gamma
+    hess[2, 1, 1] = -gamma
+    hess[2, 2, 2] = 0.0
+    hess[2, 0, 1] = sf * st
+    hess[2, 0, 2] = 0.0
+    hess[2, 1, 2] = 0.0
+    for a in range(3):
+        hess[a, 1, 0] = hess[a, 0, 1]
+        hess[a, 2, 0] = hess[a, 0, 2]
+        hess[a, 2, 1] = hess[a, 1, 2]
+    return r3, jac, hess
+
+
+@jit
+def euler_drift(rates: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Gyroscopic part of eqs. (4)-(6): eta'' with zero torque [rad/s^2]."""
+    ix, iy, iz = p[IXX], p[IYY], p[IZZ]
+    out = np.empty(3)
+    out[0] = rates[1] * rates[2] * (iy - iz) / ix
+    out[1] = rates[0] * rates[2] * (iz - ix) / iy
+    out[2] = rates[0] * rates[1] * (ix - iy) / iz
+    return out
+
+
+@jit
+def plant_derivative(x: np.ndarray, u_bar: np.ndarray, force: np.ndarray, torque: np.ndarray,
+                     p: np.ndarray) -> np.ndarray:
+    """Right-hand side of the extended plant (8)-(9) with external forces and torques.
+
+    Parameters
+    ----------
+    x : ndarray, shape (14,)
+        Extended state, indexed by :class:`quadeso.states.S`.
+    u_bar : ndarray, shape (4,)
+        [d^2 zeta/dt^2 [N/s^2], tau_phi, tau_theta, tau_psi [N m]].
+    force : ndarray, shape (3,)
+        External force (T_x, T_y, T_z) [N] in the earth frame, eqs. (1)-(3).
+    torque : ndarray, shape (3,)
+        External torque about the body axes [N m] (zero in the paper).
+    p : ndarray, shape (5,)
+        Packed :class:`quadeso.params.QuadrotorParams`.
+
+    Returns
+    -------
+    ndarray, shape (14,)
+        dx/dt.
+    """
+    m = p[MASS]
+    r3, _, _ = thrust_direction(x[S.PHI], x[S.THETA], x[S.PSI])
+    rates = np.array([x[S.DPHI], x[S.DTHETA], x[S.DPSI]])
+    acc = euler_drift(rates, p)
+    zeta = x[S.ZETA]
+    dx = np.empty(14)
+    dx[S.X] = x[S.VX]
+    dx[S.VX] = (r3[0] * zeta + force[0]) / m
+    dx[S.Y] = x[S.VY]
+    dx[S.VY] = (r3[1] * zeta + force[1]) / m
+    dx[S.Z] = x[S.VZ]
+    dx[S.VZ] = -p[GRAVITY] + (r3[2] * zeta + force[2]) / m
+    dx[S.ZETA] = x[S.XI]
+    dx[S.XI] = u_bar[0]
+    dx[S.PHI] = x[S.DPHI]
+    dx[S.DPHI] = acc[0] + (u_bar[1] + torque[0]) / p[IXX]
+    dx[S.THETA] = x[S.DTHETA]
+    dx[S.DTHETA] = acc[1] + (u_bar[2] + torque[1]) / p[IYY]
+    dx[S.PSI] = x[S.DPSI]
+    dx[S.DPSI] = acc[2] + (u_bar[3] + torque[2]) / p[IZZ]
+    return dx
+
+
+@jit
+def decoupling(x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Decoupling matrix Delta(x) of eq. (11) and drift b(x) of eq. (12), undisturbed model.
+
+    The outputs' highest derivatives satisfy [x'''', y'''', z'''', psi''] = Delta u_bar + b.
+    """
+    m = p[MASS]
+    inertia = np.array([p[IXX], p[IYY], p[IZZ]])
+    r3, jac, hess = thrust_direction(x[S.PHI], x[S.THETA], x[S.PSI])
+    rates = np.array([x[S.DPHI], x[S.DTHETA], x[S.DPSI]])
+    drift = euler_drift(rates, p)
+    zeta, xi = x[S.ZETA], x[S.XI]
+    delta = np.zeros((4, 4))
+    b = np.empty(4)
+    for a in range(3):
+        delta[a, 0] = r3[a] / m
+        a_dot = 0.0
+        a_ddot = 0.0
+        for i in range(3):
+            delta[a, 1 + i] = zeta * jac[a, i] / (m * inertia[i])
+            a_dot += jac[a, i] * rates[i]
+            a_ddot += jac[a, i] * drift[i]
+            for j in range(3):
+                a_ddot += hess[a, i, j] * rates[i] * rates[j]
+        b[a] = (zeta * a_ddot + 2.0 * a_dot * xi) / m
+    delta[3, 3] = 1.0 / p[IZZ]
+    b[3] = drift[2]
+    return delta, b
+
+
+@jit
+def decoupling_det(x: np.ndarray, p: np.ndarray) -> float:
+    """Determinant of Delta(x): zeta^2 cos(phi) / (m^3 Ix Iy Iz)."""
+    return (x[S.ZETA] ** 2 * math.cos(x[S.PHI])
+            / (p[MASS] ** 3 * p[IXX] * p[IYY] * p[IZZ]))
+
+
+@jit
+def linearizing_input(x: np.ndarray, v: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Inner loop (10): u_bar = Delta(x)^-1 (v - b(x)).
+
+    Uses the structure of Delta: its first three columns are r3/m, -zeta r2/(m Ix) and
+    zeta cos(phi) r1/(m Iy), mutually orthogonal because r1, r2, r3 are the columns of a
+    rotation matrix, so the solve is three dot products.  The caller must check
+    :func:`singularity` first; here a singular Delta gives inf/nan.
+    """
+    delta, b = decoupling(x, p)
+    u = np.empty(4)
+    u[3] = p[IZZ] * (v[3] - b[3])
+    rhs = np.empty(3)
+    for a in range(3):
+        rhs[a] = v[a] - b[a] - delta[a, 3] * u[3]
+    # Column k of the top-left 3x3 block is c_k * e_k with orthonormal e_k; u_k = e_k.rhs / c_k.
+    for k in range(3):
+        norm2 = delta[0, k] ** 2 + delta[1, k] ** 2 + delta[2, k] ** 2
+        u[k] = (delta[0, k] * rhs[0] + delta[1, k] * rhs[1] + delta[2, k] * rhs[2]) / norm2
+    return u
+
+
+# Reasons a run can stop, shared by every engine.
+STATUS_OK = 0
+STATUS_SINGULAR_THRUST = 1
+STATUS_SINGULAR_ROLL = 2
+STATUS_DIVERGED = 3
+STATUS_NONFINITE = 4
+
+SINGULAR_THRUST_FRACTION = 1e-6
+"""Delta is declared singular when |zeta| < this fraction of the model's hover thrust m g."""
+SINGULAR_COS_ROLL = 1e-6
+"""Delta is declared singular when |cos(phi)| < this value."""
+
+
+@jit
+def singularity(x: np.ndarray, p: np.ndarray) -> int:
+    """Return STATUS_OK, or the reason Delta(x) cannot be inverted safely."""
+    if abs(x[S.ZETA]) < SINGULAR_THRUST_FRACTION * p[MASS] * p[GRAVITY]:
+        return STATUS_SINGULAR_THRUST
+    if abs(math.cos(x[S.PHI])) < SINGULAR_COS_ROLL:
+        return STATUS_SINGULAR_ROLL
+    return STATUS_OK
+
+
+@jit
+def translational_derivatives(x: np.ndarray, force: np.ndarray, force_dot: np.ndarray,
+                              p: np.ndarray) -> np.ndarray:
+    """[q, q', q'', q'''] for q = x, y, z (rows), given the force and its rate.
+
+    With zero force this is the state of the linear model (26) as the undisturbed model computes
+    it from the plant state; with the true force it is the true one.
+    """
+    m = p[MASS]
+    r3, jac, _ = thrust_direction(x[S.PHI], x[S.THETA], x[S.PSI])
+    rates = np.array([x[S.DPHI], x[S.DTHETA], x[S.DPSI]])
+    zeta, xi = x[S.ZETA], x[S.XI]
+    w = np.empty((3, 4))
+    for a in range(3):
+        a_dot = jac[a, 0] * rates[0] + jac[a, 1] * rates[1] + jac[a, 2] * rates[2]
+        w[a, 0] = x[2 * a]
+        w[a, 1] = x[2 * a + 1]
+        w[a, 2] = (r3[a] * zeta + force[a]) / m
+        w[a, 3] = (a_dot * zeta + r3[a] * xi + force_dot[a]) / m
+    w[2, 2] -= p[GRAVITY]
+    return w
+
+
+@jit
+def output_highest_derivatives(x: np.ndarray, dx: np.ndarray, force_ddot: np.ndarray,
+                               p: np.ndarray) -> np.ndarray:
+    """True [x'''', y'''', z'''', psi''] of the plant, from its state and state derivative."""
+    m = p[MASS]
+    r3, jac, hess = thrust_direction(x[S.PHI], x[S.THETA], x[S.PSI])
+    rates = np.array([x[S.DPHI], x[S.DTHETA], x[S.DPSI]])
+    acc = np.array([dx[S.DPHI], dx[S.DTHETA], dx[S.DPSI]])
+    zeta, xi = x[S.ZETA], x[S.XI]
+    out = np.empty(4)
+    for a in range(3):
+        a_dot = 0.0
+        a_ddot = 0.0
+        for i in range(3):
+            a_dot += jac[a, i] * rates[i]
+            a_ddot += jac[a, i] * acc[i]
+            for j in range(3):
+                a_ddot += hess[a, i, j] * rates[i] * rates[j]
+        out[a] = (a_ddot * zeta + 2.0 * a_dot * xi + r3[a] * dx[S.XI] + force_ddot[a]) / m
+    out[3] = dx[S.DPSI]
+    return out

@@ -1,0 +1,61 @@
+"""Names, units and frames of every state and signal, written once.
+
+The plant state is the 14-dimensional extended state of eq. (9) of the paper, in the paper's order.
+Positions are in the earth-fixed frame F_e (z up); the attitude is given by the Euler angles roll
+phi, pitch theta and yaw psi of the body frame F_b, which the paper's model (4)-(6) treats as
+having the body angular accelerations as second derivatives.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+
+class S(IntEnum):
+    """Index of each plant state in the extended state vector x of eq. (9)."""
+
+    X = 0  #: position x [m], earth frame
+    VX = 1  #: velocity dx/dt [m/s]
+    Y = 2  #: position y [m]
+    VY = 3  #: velocity dy/dt [m/s]
+    Z = 4  #: position z [m], up
+    VZ = 5  #: velocity dz/dt [m/s]
+    ZETA = 6  #: thrust zeta = u1 [N], along body z
+    XI = 7  #: thrust rate xi = dzeta/dt [N/s]
+    PHI = 8  #: roll angle phi [rad]
+    DPHI = 9  #: roll rate dphi/dt [rad/s]
+    THETA = 10  #: pitch angle theta [rad]
+    DTHETA = 11  #: pitch rate [rad/s]
+    PSI = 12  #: yaw angle psi [rad]
+    DPSI = 13  #: yaw rate [rad/s]
+
+
+N_STATES = 14
+
+STATE_UNITS: dict[S, str] = {
+    S.X: "m", S.VX: "m/s", S.Y: "m", S.VY: "m/s", S.Z: "m", S.VZ: "m/s",
+    S.ZETA: "N", S.XI: "N/s", S.PHI: "rad", S.DPHI: "rad/s", S.THETA: "rad",
+    S.DTHETA: "rad/s", S.PSI: "rad", S.DPSI: "rad/s",
+}
+
+AXES: tuple[str, ...] = ("x", "y", "z", "psi")
+"""The four controlled outputs h = [x, y, z, psi] of eq. (9), in this order everywhere."""
+
+N_AXES = 4
+N_TRANSLATIONAL = 3
+RELATIVE_DEGREE: tuple[int, ...] = (4, 4, 4, 2)
+"""Relative degree of each output after the thrust is delayed by the double integrator (8)."""
+
+OUTPUT_STATE: tuple[S, ...] = (S.X, S.Y, S.Z, S.PSI)
+"""Plant state that is the measured output of each axis."""
+
+AXIS_UNITS: tuple[str, ...] = ("m", "m", "m", "rad")
+"""Unit of each output; its r-th derivative (the linearized input v) has unit/s^r."""
+
+INPUT_NAMES: tuple[str, ...] = ("u1_ddot", "tau_phi", "tau_theta", "tau_psi")
+"""Inputs u_bar of the extended plant (8): thrust acceleration [N/s^2] and torques [N m]."""
+
+DISTURBANCE_CHANNELS: tuple[str, ...] = ("Tx", "Ty", "Tz", "Tphi", "Ttheta", "Tpsi")
+"""External disturbance channels: forces [N] in the earth frame, then torques [N m]."""
+
+N_DIST_CHANNELS = 6
