@@ -54,7 +54,9 @@ def simulate(config: SimulationConfig, engine: Engine | str = Engine.COMPILED, *
     n_rec = config.n_steps // stride + 1
     rec_z = np.zeros((n_rec, cl.N_Z))
     rec_sig = np.zeros((n_rec, cl.N_SIG))
-    run = cl.integrate if engine is Engine.COMPILED else cl.integrate.py_func
+    # With NUMBA_DISABLE_JIT=1 the core functions are plain functions without .py_func.
+    run = cl.integrate if engine is Engine.COMPILED else getattr(cl.integrate, "py_func",
+                                                                 cl.integrate)
     code, steps, n_stored, z_end, max_err = run(sc[()], stride, rec_z, rec_sig)
     status = status_of(code)
     t_stop = steps * config.dt

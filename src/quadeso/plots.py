@@ -1,0 +1,121 @@
+"""Figures made from simulation results (never from inside a simulation)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from quadeso.config import Controller  # noqa: E402
+from quadeso.experiments import CONTROLLER_LABEL, Experiment  # noqa: E402
+from quadeso.result import SimulationResult  # noqa: E402
+from quadeso.states import AXES, AXIS_UNITS  # noqa: E402
+
+STYLE = {Controller.SF: {"color": "tab:red", "lw": 1.2},
+         Controller.SF_ESO: {"color": "tab:blue", "lw": 1.2}}
+REF_STYLE = {"color": "k", "ls": "--", "lw": 1.0}
+AXIS_LABEL = {"x": "x", "y": "y", "z": "z", "psi": r"$\psi$"}
+
+
+def time_response(results: Mapping[Controller, SimulationResult], title: str) -> plt.Figure:
+    """Fig. 2 style: x, y, z, psi against time for the reference and each controller."""
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    first = next(iter(results.values()))
+    for j, (ax, name) in enumerate(zip(axes, AXES, strict=True)):
+        ax.plot(first.t, first.reference[:, j], label="reference", **REF_STYLE)
+        for c, r in results.items():
+            ax.plot(r.t, r.outputs[:, j], label=CONTROLLER_LABEL[c], **STYLE[c])
+        ax.set_ylabel(f"{AXIS_LABEL[name]} [{AXIS_UNITS[j]}]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="best", ncols=3, fontsize=9)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def circle_3d(results: Mapping[Controller, SimulationResult], title: str) -> plt.Figure:
+    """Fig. 3 style: the 3D path of each controller against the reference circle."""
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    first = next(iter(results.values()))
+    ref = first.reference
+    ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **REF_STYLE)
+    for c, r in results.items():
+        out = r.outputs
+        ax.plot(out[:, 0], out[:, 1], out[:, 2], label=CONTROLLER_LABEL[c], **STYLE[c])
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(loc="upper left", fontsize=9)
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def disturbance_estimate(result: SimulationResult, title: str,
+                         skip_peaking: float = 1.0) -> plt.Figure:
+    """ESO estimate d_hat against the true lumped disturbance d for x, y, z.
+
+    The vertical range is set from t >= ``skip_peaking`` s so that the observer's initial
+    peaking (printed in each panel) does not flatten the rest of the curve.
+    """
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    t = result.t
+    late = t >= skip_peaking
+    for j, ax in enumerate(axes):
+        d, dh = result.d_true[:, j], result.d_hat[:, j]
+        ax.plot(t, d, label="true d", color="k", lw=1.4)
+        ax.plot(t, dh, label=r"ESO $\hat d$", color="tab:orange", lw=1.0, ls="--")
+        if late.any():
+            lo = min(d[late].min(), dh[late].min())
+            hi = max(d[late].max(), dh[late].max())
+            pad = 0.1 * (hi - lo + 1e-12)
+            ax.set_ylim(lo - pad, hi + pad)
+        peak = np.max(np.abs(dh[~late])) if (~late).any() else 0.0
+        ax.text(0.01, 0.05, f"peak |d_hat| before t = {skip_peaking:g} s: {peak:.3g}",
+                transform=ax.transAxes, fontsize=8)
+        ax.set_ylabel(f"$d_{AXES[j]}$ [m/s$^4$]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=9)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def save(fig: plt.Figure, path: Path) -> Path:
+    """Save and close a figure."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def paper_figures(runs: Mapping[tuple[Experiment, Controller], SimulationResult],
+                  out: Path) -> list[Path]:
+    """Figures 2 and 3 and the disturbance-estimate figure from the four paper runs."""
+    hover = {c: runs[Experiment.HOVER, c] for c in Controller}
+    circle = {c: runs[Experiment.CIRCLE, c] for c in Controller}
+    return [
+        save(time_response(hover, "Fig. 2: hover, time response"), out / "fig2_hover.png"),
+        save(time_response(circle, "Circle tracking, time response"), out / "circle_time.png"),
+        save(circle_3d(circle, "Fig. 3: 3D position, circle tracking"), out / "fig3_circle.png"),
+        save(disturbance_estimate(hover[Controller.SF_ESO],
+                                  "Hover, SF-ESO: lumped disturbance and its ESO estimate"),
+             out / "eso_disturbance_hover.png"),
+    ]
+
+
+def single_run_figures(result: SimulationResult, out: Path, stem: str) -> list[Path]:
+    """Time response (and the disturbance estimate if an ESO ran) of one run."""
+    c = result.config.controller
+    paths = [save(time_response({c: result}, stem), out / f"{stem}_time.png")]
+    if result.config.uses_eso:
+        paths.append(save(disturbance_estimate(result, stem), out / f"{stem}_eso.png"))
+    return paths

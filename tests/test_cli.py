@@ -1,0 +1,67 @@
+"""The command line: outputs, JSON, and one-line errors with exit code 2."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from quadeso.cli import main
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "quadeso.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--omega-q", "-1"], "--omega-q"),
+    (["--omega-q", "0"], "--omega-q"),
+    (["--dt", "0"], "--dt"),
+    (["--dt", "0.05"], "dt = 0.05 s is too large"),
+    (["--duration", "-1"], "--duration"),
+    (["--controller", "pid"], "--controller"),
+    (["--feedback", "oracle"], "--feedback"),
+    (["--duration", "10", "--dt", "0.003"], "does not divide"),
+])
+def test_bad_arguments_give_one_line_and_exit_2(args, needle):
+    p = run_cli("simulate", *args)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert needle in lines[0]
+    assert "Traceback" not in p.stderr
+
+
+def test_simulate_json_last_line(capsys):
+    code = main(["simulate", "--experiment", "hover", "--controller", "sf", "--json",
+                 "--duration", "5"])
+    assert code == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    data = json.loads(out[-1])
+    assert set(data["iae"]) == {"x", "y", "z", "psi"}
+    assert data["status"] == "ok"
+
+
+def test_simulate_singular_thrust_exits_non_zero(capsys):
+    code = main(["simulate", "--initial-thrust", "0", "--json"])
+    assert code == 3
+    data = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert data["status"] == "singular-thrust" and "t = 0" in data["message"]
+
+
+def test_reproduce_writes_tables_and_figures(tmp_path, capsys):
+    code = main(["reproduce", "--out", str(tmp_path)])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "Table I" in text and "Table II" in text and "Reduction" in text
+    tables = json.loads((tmp_path / "tables.json").read_text())
+    for exp in ("hover", "circle"):
+        for c in ("SF", "SF-ESO"):
+            assert set(tables[exp][c]) == {"x", "y", "z", "psi"}
+            assert all(isinstance(v, float) for v in tables[exp][c].values())
+    for name in ("fig2_hover.png", "fig3_circle.png", "eso_disturbance_hover.png",
+                 "hover_sf-eso.csv", "circle_sf.csv"):
+        assert (tmp_path / name).stat().st_size > 1000
+    header = (tmp_path / "hover_sf.csv").read_text().splitlines()[0]
+    assert header.startswith("t [s],x [m]")

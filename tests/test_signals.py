@@ -1,0 +1,67 @@
+"""Disturbances and references: exact derivatives, the paper's (31), (33), (34)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from quadeso.disturbances import paper_disturbance
+from quadeso.errors import ConfigError
+from quadeso.references import circle_reference, hover_reference
+from quadeso.signals import MAX_TERMS, Channel, Sine, eval_sines
+
+
+def test_paper_disturbance_is_eq_31_literally():
+    d = paper_disturbance()
+    t = np.linspace(0, 50, 1001)
+    tx = 5 * np.sin(0.5 * t) + 2 * np.sin(0.5 * t) + 2 * np.sin(2 * t + np.pi / 2) + np.sin(
+        3 * t - np.pi / 3)
+    tz = 3 * np.sin(1.5 * t) + 2 * np.sin(0.5 * t) + 0.2 * np.sin(t + np.pi / 2)
+    np.testing.assert_allclose(d(t)[0], tx, atol=1e-12)
+    np.testing.assert_allclose(d(t)[1], tx, atol=1e-12)
+    np.testing.assert_allclose(d(t)[2], tz, atol=1e-12)
+    np.testing.assert_allclose(d(t)[3:], 0.0)
+    # 5 sin 0.5t + 2 sin 0.5t is 7 sin 0.5t
+    np.testing.assert_allclose(tx, 7 * np.sin(0.5 * t) + 2 * np.cos(2 * t) + np.sin(
+        3 * t - np.pi / 3), atol=1e-12)
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4])
+def test_derivatives_match_finite_differences(order):
+    ref = circle_reference()
+    d = paper_disturbance()
+    h = 1e-4
+    t = np.linspace(0.5, 20, 40)
+    for sig in (ref, d):
+        fd = (sig(t + h, order - 1) - sig(t - h, order - 1)) / (2 * h)
+        np.testing.assert_allclose(sig(t, order), fd, rtol=1e-6, atol=1e-6)
+
+
+def test_packed_evaluation_equals_python(rng):
+    d = paper_disturbance()
+    amp, freq, phase, offset = d.pack()
+    for t in rng.uniform(0, 50, 10):
+        for k in range(4):
+            np.testing.assert_allclose(eval_sines(amp, freq, phase, offset, t, k), d(t, k),
+                                       atol=1e-12)
+
+
+def test_circle_is_eq_34():
+    r = circle_reference()
+    t = np.linspace(0, 50, 11)
+    np.testing.assert_allclose(r(t)[0], 5 * np.sin(0.1257 * t))
+    np.testing.assert_allclose(r(t)[1], 5 * np.sin(0.1257 * t + math.pi / 2))
+    np.testing.assert_allclose(r(t)[2], 2.0)
+    np.testing.assert_allclose(r(t)[3], 0.0)
+    h = hover_reference()
+    np.testing.assert_allclose(h(3.0), [1, -1, 2, 0])
+    np.testing.assert_allclose(h(3.0, 1), 0.0)
+
+
+def test_bad_signals_are_refused():
+    with pytest.raises(ConfigError, match="frequency"):
+        Sine(1.0, -2.0)
+    with pytest.raises(ConfigError, match="finite"):
+        Sine(math.nan, 1.0)
+    with pytest.raises(ConfigError, match="at most"):
+        Channel(terms=tuple(Sine(1.0, 1.0) for _ in range(MAX_TERMS + 1)))
