@@ -47,7 +47,7 @@ def test_batch_validation_names_the_bad_scenario():
         run_batch(b)
     b = replicate(experiment_config("hover", "sf-eso", duration=1.0), 5)
     b["dt"][4] = 0.05
-    with pytest.raises(ConfigError, match="scenario 4: dt = 0.05 s is too large"):
+    with pytest.raises(ConfigError, match=r"scenario 4: dt = 0\.05 s is too large"):
         run_batch(b)
     b = replicate(experiment_config("hover", "sf-eso", duration=1.0), 5)
     b["model"][1, MASS] = -1.0

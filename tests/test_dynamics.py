@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import random_state
 
+from conftest import random_state
 from quadeso import dynamics as dyn
 from quadeso.params import PAPER_QUADROTOR
 from quadeso.states import S
@@ -83,7 +83,7 @@ def test_lower_derivatives_are_lie_derivatives(rng):
 def test_thrust_direction_hessian_matches_finite_differences(rng):
     h = 1e-5
     eta = rng.uniform(-1, 1, size=3)
-    _, jac, hess = dyn.thrust_direction(*eta)
+    _, _, hess = dyn.thrust_direction(*eta)
     for i in range(3):
         e = np.zeros(3)
         e[i] = h

@@ -16,7 +16,12 @@ from quadeso.config import (
     SimulationConfig,
 )
 from quadeso.design import PAPER_GAINS, StateFeedbackGains, eso_gains
-from quadeso.disturbances import Disturbance, constant_disturbance, no_disturbance, paper_disturbance
+from quadeso.disturbances import (
+    Disturbance,
+    constant_disturbance,
+    no_disturbance,
+    paper_disturbance,
+)
 from quadeso.errors import ConfigError, QuadesoError
 from quadeso.experiments import Experiment, experiment_config
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams

@@ -54,8 +54,8 @@ def validate_batch(scenarios: np.ndarray) -> None:
             i = int(np.argmax(bad))
             raise ConfigError(f"scenario {i}: {name} parameters must be positive, got "
                               f"{scenarios[name][i].tolist()}")
-    for name, check, what in (("dt", scenarios["dt"] <= 0, "dt must be > 0"),
-                              ("n_steps", scenarios["n_steps"] < 1, "n_steps must be >= 1")):
+    for check, what in ((scenarios["dt"] <= 0, "dt must be > 0"),
+                        (scenarios["n_steps"] < 1, "n_steps must be >= 1")):
         if check.any():
             raise ConfigError(f"scenario {int(np.argmax(check))}: {what}")
     order = scenarios["eso_order"]

@@ -139,7 +139,7 @@ class InitialCondition:
 
 
 DEFAULT_DT = 0.005
-"""Default RK4 step [s]: omega_q dt = 0.35 at the paper's bandwidth; IAE converged to ~1e-7 (README)."""
+"""Default RK4 step [s]: omega_q dt = 0.35 at the paper's bandwidth; IAE converged to ~1e-7."""
 DEFAULT_DURATION = 50.0
 """Default duration [s]: Table II's T = 50 s, used for the hover run too (see the README)."""
 
@@ -239,7 +239,8 @@ class SimulationConfig:
                 self.initial.thrust is not None and not math.isfinite(self.initial.thrust)):
             raise ConfigError(f"initial thrust must be a finite number of newtons, got "
                               f"{self.initial.thrust!r}")
-        if self.entry is DisturbanceEntry.LINEARIZED_INPUT and self.disturbance.has_roll_pitch_torque:
+        if (self.entry is DisturbanceEntry.LINEARIZED_INPUT
+                and self.disturbance.has_roll_pitch_torque):
             raise ConfigError("entry 'linearized-input' has no channel for roll or pitch torque "
                               "disturbances; use entry 'force'")
         self._check_step()

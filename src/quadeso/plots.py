@@ -8,13 +8,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from quadeso.config import Controller  # noqa: E402
-from quadeso.experiments import CONTROLLER_LABEL, Experiment  # noqa: E402
-from quadeso.result import SimulationResult  # noqa: E402
-from quadeso.states import AXES, AXIS_UNITS  # noqa: E402
+from quadeso.config import Controller
+from quadeso.experiments import CONTROLLER_LABEL, Experiment
+from quadeso.result import SimulationResult
+from quadeso.states import AXES, AXIS_UNITS
 
 STYLE = {Controller.SF: {"color": "tab:red", "lw": 1.2},
          Controller.SF_ESO: {"color": "tab:blue", "lw": 1.2}}
