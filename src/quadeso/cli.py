@@ -98,6 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_reading_options(p)
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-csv", action="store_true", help="skip the time-series CSV files")
 
     p = sub.add_parser("simulate", help="one simulation run")
     p.add_argument("--experiment", choices=[e.value for e in Experiment], default="hover")
@@ -111,6 +112,11 @@ def build_parser() -> argparse.ArgumentParser:
                        help="how close every reading of the paper's open choices gets")
     p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT)
     p.add_argument("--out", type=Path, default=None, help="write interpretations.md/json here")
+
+    p = sub.add_parser("bench", help="time quadeso against solve_ivp, python-control and C")
+    p.add_argument("--quick", action="store_true", help="fewer repeats and batch sizes")
+    p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT)
+    p.add_argument("--json", action="store_true", help="print the results as one JSON line")
     return parser
 
 
@@ -124,7 +130,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     failed = [f"{e.value}/{c.value}: {r.message}" for (e, c), r in rep.runs.items() if not r.ok]
     for line in failed:
         print(f"warning: {line}", file=sys.stderr)
-    paths = write_outputs(rep, args.out, figures=not args.no_figures)
+    paths = write_outputs(rep, args.out, figures=not args.no_figures, csv=not args.no_csv)
     print(f"4 runs in {elapsed:.2f} s ({args.engine}); wrote {len(paths)} files to {args.out}/")
     return EXIT_SIMULATION_FAILED if failed else 0
 
@@ -174,8 +180,14 @@ def _cmd_interpretations(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from quadeso.bench import main_bench
+
+    return main_bench(args.quick, args.dt, args.json)
+
+
 COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate,
-            "interpretations": _cmd_interpretations}
+            "interpretations": _cmd_interpretations, "bench": _cmd_bench}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

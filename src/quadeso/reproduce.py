@@ -127,13 +127,15 @@ def format_interpretation_markdown(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def write_outputs(rep: Reproduction, out: Path, figures: bool = True) -> list[Path]:
+def write_outputs(rep: Reproduction, out: Path, figures: bool = True,
+                  csv: bool = True) -> list[Path]:
     """Write tables.json, one CSV per run and the figures into ``out``."""
     from quadeso.export import write_json, write_timeseries_csv
 
     paths = [write_json(rep.tables_json(), out / "tables.json")]
-    for (e, c), r in rep.runs.items():
-        paths.append(write_timeseries_csv(r, out / f"{e.value}_{c.value}.csv"))
+    if csv:
+        for (e, c), r in rep.runs.items():
+            paths.append(write_timeseries_csv(r, out / f"{e.value}_{c.value}.csv"))
     if figures:
         from quadeso import plots
 

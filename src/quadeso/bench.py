@@ -1,0 +1,210 @@
+"""Side-by-side benchmark of ways to simulate the same closed loop (``quadeso bench``).
+
+Every approach integrates the paper's SF-ESO hover scenario (50 s) with quadeso's own equations:
+scipy's solve_ivp and python-control's input_output_response on :func:`closed_loop_rhs`, the
+reference engine (the RK4 driver interpreted), the compiled single run, the compiled batch, and,
+from a source checkout with gcc, the hand-written C of ``benchmarks/c``.  Each reports its IAE so
+that one can see they computed the same thing.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import platform
+import resource
+import statistics
+import sys
+import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from quadeso import closed_loop as cl
+from quadeso.batch import replicate, run_batch
+from quadeso.config import DEFAULT_DT
+from quadeso.experiments import experiment_config
+from quadeso.simulate import Engine, simulate
+from quadeso.states import N_DIST_CHANNELS
+
+IVP_RTOL = 1e-6
+IVP_ATOL = 1e-8
+
+
+def _median_time(fn: Callable[[], object], repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def _peak_numpy_bytes(fn: Callable[[], object]) -> int:
+    """Peak bytes allocated through Python/numpy while ``fn`` runs (tracemalloc)."""
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def _python_control_run(sc_rec, duration: float, dt: float) -> float:
+    import control
+
+    z0 = cl.initial_z(sc_rec)
+
+    def update(t, z, u, params):
+        dz, _ = cl.closed_loop_rhs(t, z, sc_rec)
+        return dz
+
+    sys_ = control.nlsys(update, None, states=cl.N_Z, inputs=0, outputs=cl.N_Z, name="loop")
+    t = np.linspace(0.0, duration, round(duration / dt) + 1)
+    resp = control.input_output_response(sys_, t, 0, X0=z0, solve_ivp_method="RK45",
+                                         solve_ivp_kwargs={"rtol": IVP_RTOL, "atol": IVP_ATOL})
+    return float(resp.states[cl.Z_QUAD + cl.QUAD_IAE * 4, -1])
+
+
+def _load_c_reference():
+    root = Path(__file__).resolve().parents[2] / "benchmarks" / "c_reference.py"
+    if not root.exists():
+        return None, "benchmarks/c_reference.py not found (needs a source checkout)"
+    spec = importlib.util.spec_from_file_location("quadeso_c_reference", root)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+        module.build()
+    except Exception as err:  # gcc missing or a build failure: report, do not fail the bench
+        return None, f"C reference unavailable: {err}"
+    return module, ""
+
+
+def random_phase_batch(config, n: int, seed: int = 0) -> np.ndarray:
+    """``n`` copies of ``config`` whose disturbance sines get random phases."""
+    b = replicate(config, n)
+    rng = np.random.default_rng(seed)
+    b["dist_phase"][:] = rng.uniform(0.0, 2 * np.pi, size=(n, N_DIST_CHANNELS, b["dist_phase"]
+                                                           .shape[2]))
+    return b
+
+
+def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
+                  log: Callable[[str], None] = print) -> dict:
+    """Run every approach once or more and return the measurements as a dict."""
+    cfg = experiment_config("hover", "sf-eso", dt=dt)
+    duration, n_steps = cfg.duration, cfg.n_steps
+    sc = cfg.pack()
+    rec = sc[()]
+    empty_z, empty_sig = np.zeros((0, cl.N_Z)), np.zeros((0, cl.N_SIG))
+    iae_index = cl.Z_QUAD + cl.QUAD_IAE * 4
+
+    log("compiling / warming up ...")
+    start = time.perf_counter()
+    cl.integrate(rec, 0, empty_z, empty_sig)
+    warm_s = time.perf_counter() - start
+    run_batch(random_phase_batch(cfg, 4))
+
+    single: dict[str, float] = {}
+    iae: dict[str, float] = {}
+    memory: dict[str, int] = {}
+    reps = 5 if quick else 20
+    single["compiled"] = _median_time(lambda: cl.integrate(rec, 0, empty_z, empty_sig), reps)
+    iae["compiled"] = float(cl.integrate(rec, 0, empty_z, empty_sig)[3][iae_index])
+    single["compiled_recorded"] = _median_time(lambda: simulate(cfg), max(3, reps // 4))
+    memory["compiled_recorded"] = _peak_numpy_bytes(lambda: simulate(cfg))
+    log(f"compiled: {single['compiled'] * 1e3:.2f} ms")
+
+    c_ref, c_note = _load_c_reference()
+    if c_ref is not None:
+        single["c"] = c_ref.time_run(sc, reps)
+        iae["c"] = float(c_ref.run(sc)["z"][iae_index])
+        log(f"C: {single['c'] * 1e3:.2f} ms")
+    else:
+        log(c_note)
+
+    ref_rep = 1
+    single["reference"] = _median_time(lambda: simulate(cfg, Engine.REFERENCE), ref_rep)
+    log(f"reference: {single['reference']:.2f} s")
+
+    def ivp():
+        return simulate(cfg, Engine.SOLVE_IVP, ivp_method="RK45", rtol=IVP_RTOL, atol=IVP_ATOL)
+
+    single["solve_ivp"] = _median_time(ivp, 1 if quick else 3)
+    iae["solve_ivp"] = ivp().metrics.iae["x"]
+    log(f"solve_ivp: {single['solve_ivp']:.2f} s")
+    single["python_control"] = _median_time(lambda: _python_control_run(rec, duration, dt), 1)
+    iae["python_control"] = _python_control_run(rec, duration, dt)
+    log(f"python-control: {single['python_control']:.2f} s")
+
+    batch: dict[str, dict] = {}
+    sizes = [1000, 10000] if quick else [1000, 10000, 100000]
+    for n in sizes:
+        b = random_phase_batch(cfg, n)
+        start = time.perf_counter()
+        res = run_batch(b)
+        el = time.perf_counter() - start
+        steps_run = int(res.t_stop.sum() / dt)
+        batch[str(n)] = {"seconds": el, "runs_per_s": n / el,
+                         "scenario_steps_per_s": steps_run / el,
+                         "failed": int((~res.ok).sum()),
+                         "input_bytes": int(b.nbytes)}
+        log(f"batch {n}: {el:.2f} s, {n / el:.0f} runs/s, {steps_run / el / 1e6:.2f} M steps/s")
+        del b, res
+
+    return {
+        "scenario": f"hover, SF-ESO, paper disturbance, {duration:g} s, RK4 dt = {dt:g} s "
+                    f"({n_steps} steps)",
+        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
+                    "python": sys.version.split()[0], "processor": platform.processor()},
+        "first_call_s": warm_s,
+        "single_s": single,
+        "ratio_to_compiled": {k: v / single["compiled"] for k, v in single.items()},
+        "ns_per_rk4_step": {k: v / n_steps * 1e9 for k, v in single.items()},
+        "iae_x": iae,
+        "batch": batch,
+        "batch_runs_per_s": {k: v["runs_per_s"] for k, v in batch.items()},
+        "scenario_steps_per_s": {k: v["scenario_steps_per_s"] for k, v in batch.items()},
+        "peak_numpy_bytes": memory,
+        "max_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+        "notes": c_note,
+    }
+
+
+def format_table(data: dict) -> str:
+    """Markdown table of :func:`run_benchmark`'s result."""
+    lines = [f"Scenario: {data['scenario']}", "",
+             "| approach | time per run | ratio to compiled | ns per RK4 step | IAE x |",
+             "|---|---|---|---|---|"]
+    names = {"compiled": "quadeso compiled (numba), metrics only",
+             "compiled_recorded": "quadeso compiled, full time series (simulate)",
+             "c": "hand-written C, gcc -O3 (benchmarks/c)",
+             "reference": "quadeso reference engine (interpreted RK4 driver)",
+             "solve_ivp": f"scipy solve_ivp RK45 (rtol {IVP_RTOL:g}) on quadeso's RHS",
+             "python_control": "python-control input_output_response (RK45) on quadeso's RHS"}
+    for k, v in data["single_s"].items():
+        t = f"{v * 1e3:.2f} ms" if v < 1 else f"{v:.2f} s"
+        iae = data["iae_x"].get(k)
+        lines.append(f"| {names.get(k, k)} | {t} | {data['ratio_to_compiled'][k]:.1f}x | "
+                     f"{data['ns_per_rk4_step'][k]:.0f} | "
+                     f"{'' if iae is None else f'{iae:.6f}'} |")
+    lines += ["", "| batch size | wall time | runs/s | scenario-steps/s | failed |",
+              "|---|---|---|---|---|"]
+    for n, b in data["batch"].items():
+        lines.append(f"| {n} | {b['seconds']:.2f} s | {b['runs_per_s']:.0f} | "
+                     f"{b['scenario_steps_per_s'] / 1e6:.2f} M | {b['failed']} |")
+    lines += ["", f"First call (compile or load from cache): {data['first_call_s']:.2f} s; "
+              f"process peak RSS {data['max_rss_bytes'] / 2**20:.0f} MiB."]
+    return "\n".join(lines)
+
+
+def main_bench(quick: bool, dt: float, as_json: bool) -> int:
+    """Run, print the table, and with ``as_json`` one JSON object as the last line."""
+    data = run_benchmark(quick=quick, dt=dt, log=lambda s: print(s, file=sys.stderr))
+    print(format_table(data))
+    if as_json:
+        print(json.dumps(data))
+    return 0
