@@ -24,6 +24,7 @@ from quadeso.disturbances import (
 )
 from quadeso.errors import ConfigError, QuadesoError
 from quadeso.experiments import Experiment, experiment_config
+from quadeso.observers import DiscreteESO, LinearESO
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
 from quadeso.references import Reference, circle_reference, hover_reference
 from quadeso.result import Metrics, SimulationResult, Status
@@ -32,10 +33,37 @@ from quadeso.simulate import Engine, simulate
 __version__ = "0.1.0"
 
 __all__ = [
-    "PAPER_GAINS", "PAPER_QUADROTOR", "BatchResult", "ConfigError", "Controller", "Disturbance",
-    "DisturbanceEntry", "Engine", "EsoInit", "EsoSettings", "Experiment", "Feedback",
-    "InitialCondition", "Metrics", "QuadesoError", "QuadrotorParams", "Reference",
-    "SimulationConfig", "SimulationResult", "StateFeedbackGains", "Status", "circle_reference",
-    "constant_disturbance", "eso_gains", "experiment_config", "hover_reference",
-    "no_disturbance", "paper_disturbance", "replicate", "run_batch", "simulate",
+    "PAPER_GAINS",
+    "PAPER_QUADROTOR",
+    "BatchResult",
+    "ConfigError",
+    "Controller",
+    "DiscreteESO",
+    "Disturbance",
+    "DisturbanceEntry",
+    "Engine",
+    "EsoInit",
+    "EsoSettings",
+    "Experiment",
+    "Feedback",
+    "InitialCondition",
+    "LinearESO",
+    "Metrics",
+    "QuadesoError",
+    "QuadrotorParams",
+    "Reference",
+    "SimulationConfig",
+    "SimulationResult",
+    "StateFeedbackGains",
+    "Status",
+    "circle_reference",
+    "constant_disturbance",
+    "eso_gains",
+    "experiment_config",
+    "hover_reference",
+    "no_disturbance",
+    "paper_disturbance",
+    "replicate",
+    "run_batch",
+    "simulate",
 ]
