@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from conftest import random_state
 
+from conftest import random_state
 from quadeso import dynamics as dyn
 from quadeso.params import PAPER_QUADROTOR
 

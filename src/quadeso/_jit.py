@@ -16,4 +16,13 @@ jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
 jit_parallel = numba.njit(cache=True, parallel=True, fastmath=False, error_model="numpy")
 """Decorator for the batch driver, whose outer loop runs on all cores with ``numba.prange``."""
 
+jit_inline = numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+"""Decorator for the functions of the per-step hot path, which numba inlines into their callers.
+
+Inlining at numba's level removes the calls, with the reference counting of array arguments
+they cost, and lets LLVM optimize a whole right-hand side at once.  The operations and their
+order are the same as with :data:`jit`, so are the results; called from Python, such a function
+runs on its own like any other.
+"""
+
 prange = numba.prange

@@ -9,6 +9,13 @@ engine runs :func:`integrate` for many scenarios in parallel.
 A scenario is one record of :data:`SCENARIO_DTYPE`; the closed-loop state ``z`` is laid out as
 described by the ``Z_*`` constants and the recorded signals by the ``SIG_*`` constants.  Those
 constants are the only place that knows the layouts; :mod:`quadeso.result` names the pieces.
+
+The hot path allocates nothing per step: :func:`integrate` creates one workspace record of
+:data:`WORK_DTYPE` (RK4 stages and every intermediate of the right-hand side), and the ``*_into``
+functions (:func:`control_law_into`, :func:`closed_loop_rhs_into`, :func:`store_signals`) write
+into it.  The plain functions (:func:`control_law`, :func:`closed_loop_rhs`,
+:func:`record_signals`) allocate a fresh workspace and call the same ``*_into`` functions, so
+every engine evaluates the same arithmetic.
 """
 
 from __future__ import annotations
@@ -17,20 +24,23 @@ import math
 
 import numpy as np
 
-from quadeso._jit import jit, jit_parallel, prange
+from quadeso._jit import jit, jit_inline, jit_parallel, prange
 from quadeso.dynamics import (
+    N_EULER,
+    N_TRANSLATIONAL_DERIVATIVES,
     STATUS_DIVERGED,
     STATUS_NONFINITE,
     STATUS_OK,
-    linearizing_input,
-    output_highest_derivatives,
-    plant_derivative,
+    linearizing_input_into,
+    output_highest_derivatives_into,
+    plant_derivative_into,
     singularity,
-    translational_derivatives,
+    thrust_direction_into,
+    translational_derivatives_into,
 )
 from quadeso.params import N_PARAMS
-from quadeso.signals import MAX_TERMS, eval_sines
-from quadeso.states import N_AXES, N_DIST_CHANNELS, N_STATES, S
+from quadeso.signals import MAX_TERMS, eval_planned_sines_into, plan_sines
+from quadeso.states import N_AXES, N_DIST_CHANNELS, N_STATES, N_TRANSLATIONAL, S
 
 MAX_ESO_ORDER = 8
 """Largest ESO order per axis the packed representation holds."""
@@ -71,6 +81,8 @@ SCENARIO_DTYPE = np.dtype([
 
 RELATIVE_DEGREE = (4, 4, 4, 2)
 OUTPUT_INDEX = (int(S.X), int(S.Y), int(S.Z), int(S.PSI))
+MAX_REFERENCE_ORDER = max(RELATIVE_DEGREE)
+"""Highest reference derivative the feed-forward uses, R_j^(r_j) with r_j <= 4."""
 
 # Closed-loop state z.
 Z_PLANT = 0
@@ -89,61 +101,190 @@ SIG_DIST = 16        # external disturbance channels (6)
 SIG_REF = 22         # reference values (4)
 N_SIG = 26
 
+LINEARIZED_DIST_CHANNEL = (0, 1, 2, 5)
+"""Disturbance channel (T_x, T_y, T_z, T_psi) added to each axis' v with ENTRY_LINEARIZED."""
+YAW_TORQUE = 2
+"""Index of the yaw torque T_psi among the three body torques (channels 3..5)."""
+
+RK4_STAGES = 4
+RK4_NODES = (0.0, 0.5, 0.5, 1.0)
+"""Classical RK4: stage s is evaluated at t + RK4_NODES[s] dt (the Butcher nodes c_s)."""
+
 POSITION_LIMIT = 1.0e4
 """A run is declared diverged when |x|, |y| or |z| exceeds this [m]."""
 RATE_LIMIT = 1.0e4
 """... or when an Euler-angle rate exceeds this [rad/s]."""
 
 
+WORK_DTYPE = np.dtype([
+    # Integrator (written by integrate only).
+    ("z", "f8", (N_Z,)),                 # state at the current grid point
+    ("z_next", "f8", (N_Z,)),            # candidate state at the next grid point
+    ("z_stage", "f8", (N_Z,)),           # state at which the next RK4 stage is evaluated
+    ("k", "f8", (RK4_STAGES, N_Z)),      # RK4 stage derivatives k1..k4
+    # Right-hand side; after control_law_into these describe its evaluation point (t, z).
+    ("r3", "f8", (N_EULER,)),            # thrust direction of the plant state
+    ("jac", "f8", (N_EULER, N_EULER)),   # its Jacobian in the Euler angles
+    ("hess", "f8", (N_EULER, N_EULER, N_EULER)),  # its Hessian in the Euler angles
+    ("signal_time", "f8"),               # time [s] dist, dist_dot and ref hold (NaN: none yet)
+    ("dist_start", "i8", (N_DIST_CHANNELS + 1,)),          # sine plans (signals.plan_sines)
+    ("dist_term", "i8", (N_DIST_CHANNELS * MAX_TERMS,)),
+    ("dist_source", "i8", (N_DIST_CHANNELS * MAX_TERMS,)),
+    ("ref_start", "i8", (N_AXES + 1,)),
+    ("ref_term", "i8", (N_AXES * MAX_TERMS,)),
+    ("ref_source", "i8", (N_AXES * MAX_TERMS,)),
+    ("sines", "f8", (max(N_DIST_CHANNELS, N_AXES) * MAX_TERMS,)),  # each distinct sine
+    ("dist", "f8", (N_DIST_CHANNELS,)),  # disturbance channels
+    ("dist_dot", "f8", (N_DIST_CHANNELS,)),   # their rates (only if the true feedback needs them)
+    ("dist_ddot", "f8", (N_DIST_CHANNELS,)),  # their second derivatives (only store_signals)
+    ("ref", "f8", (N_AXES, MAX_REFERENCE_ORDER + 1)),  # R_j^(k); orders not needed stay zero
+    ("torque", "f8", (N_TRANSLATIONAL,)),      # torque on the plant with ENTRY_LINEARIZED [N m]
+    ("no_force", "f8", (N_TRANSLATIONAL,)),    # always zero: what the undisturbed model assumes
+    ("w", "f8", (N_AXES, N_TRANSLATIONAL_DERIVATIVES)),  # states the state feedback acts on
+    ("v", "f8", (N_AXES,)),              # linearized input of the outer loop (recorded)
+    ("v_in", "f8", (N_AXES,)),           # linearized input handed to the inner loop
+    ("u_bar", "f8", (N_AXES,)),          # plant input (zero when Delta is singular)
+    ("delta", "f8", (N_AXES, N_AXES)),   # decoupling matrix Delta of the model
+    ("b", "f8", (N_AXES,)),              # drift b of the model
+    ("dx", "f8", (N_STATES,)),           # plant state derivative (store_signals)
+    ("top", "f8", (N_AXES,)),            # true highest output derivatives (store_signals)
+])
+"""Scratch memory of one run of one scenario: a record that :func:`new_workspace` allocates.
+
+Views of a record's fields own no memory (numba keeps no reference count for them), so the hot
+path passes around the record and its fields at no cost; whoever holds the array that
+:func:`new_workspace` returned must keep it until the last use of such a view.  A workspace
+belongs to the scenario it was made for: it holds the scenario's sine plans, and
+``signal_time`` caches the time-dependent signals of the last time evaluated, which RK4 asks
+for twice at ``t + dt/2`` (and again at the start of the next step whenever ``t + dt`` rounds to
+the same number as ``(n + 1) dt``).
+"""
+
+
+@jit
+def new_workspace(sc) -> np.ndarray:
+    """A (1,)-array of :data:`WORK_DTYPE` for scenario ``sc``: zeroed, signal cache empty."""
+    buffers = np.zeros(1, dtype=WORK_DTYPE)
+    work = buffers[0]
+    work["signal_time"] = math.nan
+    plan_sines(sc["dist_amp"], sc["dist_freq"], sc["dist_phase"], work["dist_start"],
+               work["dist_term"], work["dist_source"])
+    plan_sines(sc["ref_amp"], sc["ref_freq"], sc["ref_phase"], work["ref_start"],
+               work["ref_term"], work["ref_source"])
+    return buffers
+
+
+@jit_inline
+def reference_derivatives_into(sc, work, t: float, max_order: int, out: np.ndarray) -> None:
+    """Write R_j^(k)(t) for axes j and k = 0..max_order into ``out`` (4, 5); other orders zero.
+
+    ``work`` is the scenario's workspace record (its sine plan and scratch are used).
+    """
+    for k in range(MAX_REFERENCE_ORDER + 1):
+        if k <= max_order:
+            eval_planned_sines_into(sc["ref_amp"], sc["ref_freq"], sc["ref_phase"],
+                                    sc["ref_offset"], work["ref_start"], work["ref_term"],
+                                    work["ref_source"], t, k, work["sines"], out[:, k])
+        else:
+            out[:, k] = 0.0
+
+
 @jit
 def reference_derivatives(sc, t: float, max_order: int) -> np.ndarray:
     """R_j^(k)(t) for axes j and k = 0..max_order; shape (4, 5), unused orders zero."""
-    out = np.zeros((N_AXES, 5))
-    for k in range(max_order + 1):
-        out[:, k] = eval_sines(sc["ref_amp"], sc["ref_freq"], sc["ref_phase"],
-                               sc["ref_offset"], t, k)
+    buffers = new_workspace(sc)
+    out = np.empty((N_AXES, MAX_REFERENCE_ORDER + 1))
+    reference_derivatives_into(sc, buffers[0], t, max_order, out)
     return out
 
 
-@jit
-def control_law(t: float, z: np.ndarray, sc):
-    """Outer loop, disturbance compensation and inner loop at (t, z).
+@jit_inline
+def disturbance_into(sc, work, t: float, order: int, out: np.ndarray) -> None:
+    """Write the ``order``-th derivative of the six disturbance channels at ``t`` into ``out``."""
+    eval_planned_sines_into(sc["dist_amp"], sc["dist_freq"], sc["dist_phase"],
+                            sc["dist_offset"], work["dist_start"], work["dist_term"],
+                            work["dist_source"], t, order, work["sines"], out)
+
+
+@jit_inline
+def time_signals_into(t: float, sc, work) -> None:
+    """Evaluate the disturbance, its rate (if needed) and the reference at ``t`` into ``work``.
+
+    ``work`` is the scenario's workspace record; nothing is done when it already holds time
+    ``t`` (the signals depend on t only).
+    """
+    if work["signal_time"] == t:
+        return
+    dist = work["dist"]
+    disturbance_into(sc, work, t, 0, dist)
+    if sc["entry"] == ENTRY_FORCE:
+        if sc["feedback"] == FEEDBACK_TRUE:
+            disturbance_into(sc, work, t, 1, work["dist_dot"])
+    else:
+        # The yaw torque enters through v_psi instead; roll and pitch torques act as usual.
+        torque = work["torque"]
+        for i in range(N_TRANSLATIONAL):
+            torque[i] = dist[N_TRANSLATIONAL + i]
+        torque[YAW_TORQUE] = 0.0
+    reference_derivatives_into(sc, work, t, MAX_REFERENCE_ORDER if sc["feedforward"] else 0,
+                               work["ref"])
+    work["signal_time"] = t
+
+
+@jit_inline
+def plant_disturbance(sc, work) -> tuple[np.ndarray, np.ndarray]:
+    """Force (3,) [N] and torque (3,) [N m] acting on the plant, as views into ``work``.
+
+    With ENTRY_FORCE these are the disturbance channels themselves; with ENTRY_LINEARIZED the
+    force is zero and so is the yaw torque (both enter through v instead), see
+    :func:`time_signals_into`.  Valid for the time ``work`` holds signals of.
+    """
+    if sc["entry"] == ENTRY_FORCE:
+        dist = work["dist"]
+        return dist[0:N_TRANSLATIONAL], dist[N_TRANSLATIONAL:N_DIST_CHANNELS]
+    return work["no_force"][0:N_TRANSLATIONAL], work["torque"][0:N_TRANSLATIONAL]
+
+
+@jit_inline
+def control_law_into(t: float, z: np.ndarray, sc, work) -> int:
+    """Outer loop, disturbance compensation and inner loop at (t, z), written into ``work``.
+
+    ``work`` is a record of :data:`WORK_DTYPE`.  Writes the thrust direction (``r3``, ``jac``,
+    ``hess``), the signals at ``t`` (see :func:`time_signals_into`), the feedback states
+    ``w``, the applied linearized input ``v``, the inner loop's ``v_in`` and the plant input
+    ``u_bar`` (zero when Delta is singular).
 
     Returns
     -------
-    v : (4,) linearized input applied; u_bar : (4,) plant input; force, torque : (3,) the
-    physical disturbance acting on the plant; dist : (6,) disturbance channels;
-    ref : (4, 5) reference derivatives; status : STATUS_OK or a singularity code.
+    int
+        STATUS_OK or a singularity code.
     """
     x = z[Z_PLANT:Z_PLANT + N_STATES]
     model = sc["model"]
     entry = sc["entry"]
-    dist = eval_sines(sc["dist_amp"], sc["dist_freq"], sc["dist_phase"], sc["dist_offset"], t, 0)
-    force = np.zeros(3)
-    torque = dist[3:6].copy()
-    if entry == ENTRY_FORCE:
-        force[:] = dist[0:3]
-    else:
-        torque[2] = 0.0
-    ff = sc["feedforward"]
-    ref = reference_derivatives(sc, t, 4 if ff else 0)
+    feedback = sc["feedback"]
+    time_signals_into(t, sc, work)
+    dist = work["dist"]
+    ref = work["ref"]
+    force, _ = plant_disturbance(sc, work)
+    no_force = work["no_force"]
+    r3, jac, hess = work["r3"], work["jac"], work["hess"]
+    thrust_direction_into(x[S.PHI], x[S.THETA], x[S.PSI], r3, jac, hess)
 
     # States the state feedback acts on.
-    if sc["feedback"] == FEEDBACK_TRUE:
+    w = work["w"]
+    if feedback == FEEDBACK_TRUE:
         if entry == ENTRY_FORCE:
-            dist_dot = eval_sines(sc["dist_amp"], sc["dist_freq"], sc["dist_phase"],
-                                  sc["dist_offset"], t, 1)
-            wq = translational_derivatives(x, force, dist_dot[0:3], sc["plant"])
+            translational_derivatives_into(x, force, work["dist_dot"], sc["plant"], r3, jac, w)
         else:
-            wq = translational_derivatives(x, np.zeros(3), np.zeros(3), sc["plant"])
+            translational_derivatives_into(x, no_force, no_force, sc["plant"], r3, jac, w)
     else:
-        wq = translational_derivatives(x, np.zeros(3), np.zeros(3), model)
-    w = np.zeros((N_AXES, 4))
-    w[0:3, :] = wq
+        translational_derivatives_into(x, no_force, no_force, model, r3, jac, w)
+    w[3, :] = 0.0
     w[3, 0] = x[S.PSI]
     w[3, 1] = x[S.DPSI]
     order = sc["eso_order"]
-    if sc["feedback"] == FEEDBACK_ESTIMATED:
+    if feedback == FEEDBACK_ESTIMATED:
         for j in range(N_AXES):
             if order[j] > 0:
                 for i in range(RELATIVE_DEGREE[j]):
@@ -151,7 +292,10 @@ def control_law(t: float, z: np.ndarray, sc):
 
     k = sc["k"]
     g = sc["g"]
-    v = np.empty(N_AXES)
+    compensate = sc["compensate"]
+    ff = sc["feedforward"]
+    v = work["v"]
+    v_in = work["v_in"]
     for j in range(N_AXES):
         r = RELATIVE_DEGREE[j]
         vj = g[j] * ref[j, 0]
@@ -161,40 +305,64 @@ def control_law(t: float, z: np.ndarray, sc):
             vj += ref[j, r]
             for i in range(1, r):
                 vj += k[j, i] * ref[j, i]
-        if sc["compensate"][j]:
+        if compensate[j]:
             vj -= z[Z_ESO + j * MAX_ESO_ORDER + r]
         v[j] = vj
+        v_in[j] = vj + dist[LINEARIZED_DIST_CHANNEL[j]] if entry == ENTRY_LINEARIZED else vj
 
     status = singularity(x, model)
     if status != STATUS_OK:
-        return v, np.zeros(4), force, torque, dist, ref, status
-    v_in = v.copy()
-    if entry == ENTRY_LINEARIZED:
-        v_in[0] += dist[0]
-        v_in[1] += dist[1]
-        v_in[2] += dist[2]
-        v_in[3] += dist[5]
-    u_bar = linearizing_input(x, v_in, model)
-    return v, u_bar, force, torque, dist, ref, status
+        work["u_bar"][:] = 0.0
+        return status
+    linearizing_input_into(x, v_in, model, r3, jac, hess, work["delta"], work["b"], work["u_bar"])
+    return status
 
 
 @jit
-def closed_loop_rhs(t: float, z: np.ndarray, sc):
-    """dz/dt of the whole closed loop, and a status (STATUS_OK or why it cannot be evaluated)."""
-    dz = np.zeros(N_Z)
-    v, u_bar, force, torque, _, ref, status = control_law(t, z, sc)
+def control_law(t: float, z: np.ndarray, sc):
+    """Outer loop, disturbance compensation and inner loop at (t, z) (allocating form).
+
+    Returns
+    -------
+    v : (4,) linearized input applied; u_bar : (4,) plant input; force, torque : (3,) the
+    physical disturbance acting on the plant; dist : (6,) disturbance channels;
+    ref : (4, 5) reference derivatives; status : STATUS_OK or a singularity code.
+    """
+    buffers = new_workspace(sc)
+    status = control_law_into(t, z, sc, buffers[0])
+    force, torque = plant_disturbance(sc, buffers[0])
+    # Copies, made while `buffers` (which owns what the views point to) is still in use.
+    return (buffers[0]["v"].copy(), buffers[0]["u_bar"].copy(), force.copy(), torque.copy(),
+            buffers[0]["dist"].copy(), buffers[0]["ref"].copy(), status)
+
+
+@jit_inline
+def closed_loop_rhs_into(t: float, z: np.ndarray, sc, work, dz: np.ndarray) -> int:
+    """Write dz/dt of the whole closed loop into ``dz`` (N_Z,); return the status.
+
+    ``work`` is a record of :data:`WORK_DTYPE`.  ``dz`` is all zero when the status is not
+    STATUS_OK (the loop cannot be evaluated).
+    """
+    status = control_law_into(t, z, sc, work)
     if status != STATUS_OK:
-        return dz, status
+        dz[:] = 0.0
+        return status
+    v = work["v"]
+    ref = work["ref"]
     x = z[Z_PLANT:Z_PLANT + N_STATES]
-    dz[Z_PLANT:Z_PLANT + N_STATES] = plant_derivative(x, u_bar, force, torque, sc["plant"])
+    force, torque = plant_disturbance(sc, work)
+    plant_derivative_into(x, work["u_bar"], force, torque, sc["plant"], work["r3"],
+                          dz[Z_PLANT:Z_PLANT + N_STATES])
 
     order = sc["eso_order"]
     beta = sc["eso_beta"]
     for j in range(N_AXES):
         y = x[OUTPUT_INDEX[j]]
         n = order[j]
+        base = Z_ESO + j * MAX_ESO_ORDER
+        for i in range(MAX_ESO_ORDER):  # slots beyond the observer's order stay zero
+            dz[base + i] = 0.0
         if n > 0:
-            base = Z_ESO + j * MAX_ESO_ORDER
             innov = z[base] - y
             for i in range(n - 1):
                 dz[base + i] = z[base + i + 1] - beta[j, i] * innov
@@ -205,18 +373,36 @@ def closed_loop_rhs(t: float, z: np.ndarray, sc):
         dz[Z_QUAD + QUAD_ISE * N_AXES + j] = e * e
         dz[Z_QUAD + QUAD_ITAE * N_AXES + j] = t * abs(e)
         dz[Z_QUAD + QUAD_EFFORT * N_AXES + j] = v[j] * v[j]
-    return dz, STATUS_OK
+    return STATUS_OK
 
 
 @jit
-def record_signals(t: float, z: np.ndarray, sc, out: np.ndarray) -> None:
-    """Write the SIG_* signals at (t, z) into ``out`` (called only at stored grid points)."""
-    v, u_bar, force, torque, dist, ref, status = control_law(t, z, sc)
+def closed_loop_rhs(t: float, z: np.ndarray, sc):
+    """dz/dt of the whole closed loop, and a status (STATUS_OK or why it cannot be evaluated)."""
+    dz = np.zeros(N_Z)
+    buffers = new_workspace(sc)
+    status = closed_loop_rhs_into(t, z, sc, buffers[0], dz)
+    return dz, status
+
+
+@jit
+def store_signals(t: float, z: np.ndarray, sc, work, status: int, out: np.ndarray) -> None:
+    """Write the SIG_* signals at (t, z) into ``out``, right after ``control_law_into``.
+
+    ``work`` (a record of :data:`WORK_DTYPE`) must hold the evaluation of
+    :func:`control_law_into` at this (t, z), and ``status`` be what it returned.
+    """
+    v = work["v"]
+    u_bar = work["u_bar"]
+    dist = work["dist"]
+    ref = work["ref"]
     out[:] = 0.0
-    out[SIG_V:SIG_V + 4] = v
-    out[SIG_UBAR:SIG_UBAR + 4] = u_bar
-    out[SIG_DIST:SIG_DIST + N_DIST_CHANNELS] = dist
-    out[SIG_REF:SIG_REF + 4] = ref[:, 0]
+    for j in range(N_AXES):
+        out[SIG_V + j] = v[j]
+        out[SIG_UBAR + j] = u_bar[j]
+        out[SIG_REF + j] = ref[j, 0]
+    for c in range(N_DIST_CHANNELS):
+        out[SIG_DIST + c] = dist[c]
     for j in range(N_AXES):
         if sc["eso_order"][j] > 0:
             out[SIG_DHAT + j] = z[Z_ESO + j * MAX_ESO_ORDER + RELATIVE_DEGREE[j]]
@@ -225,14 +411,26 @@ def record_signals(t: float, z: np.ndarray, sc, out: np.ndarray) -> None:
             out[SIG_DTRUE + j] = math.nan
         return
     x = z[Z_PLANT:Z_PLANT + N_STATES]
-    dx = plant_derivative(x, u_bar, force, torque, sc["plant"])
-    force_ddot = np.zeros(3)
+    dx = work["dx"]
+    force, torque = plant_disturbance(sc, work)
+    plant_derivative_into(x, u_bar, force, torque, sc["plant"], work["r3"], dx)
+    force_ddot = work["no_force"][0:N_TRANSLATIONAL]
     if sc["entry"] == ENTRY_FORCE:
-        force_ddot[:] = eval_sines(sc["dist_amp"], sc["dist_freq"], sc["dist_phase"],
-                                   sc["dist_offset"], t, 2)[0:3]
-    top = output_highest_derivatives(x, dx, force_ddot, sc["plant"])
+        disturbance_into(sc, work, t, 2, work["dist_ddot"])
+        force_ddot = work["dist_ddot"][0:N_TRANSLATIONAL]
+    top = work["top"]
+    output_highest_derivatives_into(x, dx, force_ddot, sc["plant"], work["r3"], work["jac"],
+                                    work["hess"], top)
     for j in range(N_AXES):
         out[SIG_DTRUE + j] = top[j] - v[j]
+
+
+@jit
+def record_signals(t: float, z: np.ndarray, sc, out: np.ndarray) -> None:
+    """Write the SIG_* signals at (t, z) into ``out`` (called only at stored grid points)."""
+    buffers = new_workspace(sc)
+    status = control_law_into(t, z, sc, buffers[0])
+    store_signals(t, z, sc, buffers[0], status, out)
 
 
 @jit
@@ -246,12 +444,14 @@ def initial_z(sc) -> np.ndarray:
     return z
 
 
-@jit
+@jit_inline
 def divergence(z: np.ndarray) -> int:
     """STATUS_NONFINITE, STATUS_DIVERGED or STATUS_OK for a state after a step."""
-    for i in range(N_Z):
-        if not math.isfinite(z[i]):
-            return STATUS_NONFINITE
+    finite = True
+    for i in range(N_Z):  # no early exit: the loop vectorizes
+        finite &= math.isfinite(z[i])
+    if not finite:
+        return STATUS_NONFINITE
     for i in (S.X, S.Y, S.Z):
         if abs(z[Z_PLANT + i]) > POSITION_LIMIT:
             return STATUS_DIVERGED
@@ -259,6 +459,20 @@ def divergence(z: np.ndarray) -> int:
         if abs(z[Z_PLANT + i]) > RATE_LIMIT:
             return STATUS_DIVERGED
     return STATUS_OK
+
+
+@jit_inline
+def rk4_stage_state(z: np.ndarray, h: float, k: np.ndarray, out: np.ndarray) -> None:
+    """Write the state at which RK4 evaluates its next stage, ``z + h k``, into ``out``."""
+    for i in range(N_Z):
+        out[i] = z[i] + h * k[i]
+
+
+@jit_inline
+def rk4_update(z: np.ndarray, h_sixth: float, k: np.ndarray, out: np.ndarray) -> None:
+    """Write the RK4 step ``z + (h/6) (k1 + 2 k2 + 2 k3 + k4)`` into ``out``; ``k`` is (4, N_Z)."""
+    for i in range(N_Z):
+        out[i] = z[i] + h_sixth * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
 
 
 @jit
@@ -286,40 +500,48 @@ def integrate(sc, stride: int, rec_z: np.ndarray, rec_sig: np.ndarray):
     """
     dt = sc["dt"]
     n_steps = sc["n_steps"]
-    z = initial_z(sc)
+    # Every buffer of the run lives in one workspace record; the views below own no memory, so
+    # `buffers` is read again at the single return to keep it alive for as long as they are used.
+    buffers = new_workspace(sc)
+    work = buffers[0]
+    z, z_next, z_stage, k = work["z"], work["z_next"], work["z_stage"], work["k"]
+    z[:] = initial_z(sc)
     max_err = np.zeros(N_AXES)
     n_stored = 0
-    half = 0.5 * dt
+    status = STATUS_OK
+    steps_done = 0
     for n in range(n_steps + 1):
+        steps_done = n
         t = n * dt
-        k1, status = closed_loop_rhs(t, z, sc)
+        status = closed_loop_rhs_into(t, z, sc, work, k[0])
         if status != STATUS_OK:
-            return status, n, n_stored, z, max_err
+            break
         for j in range(N_AXES):
-            e = k1[Z_QUAD + QUAD_IAE * N_AXES + j]
+            e = k[0, Z_QUAD + QUAD_IAE * N_AXES + j]
             if e > max_err[j]:
                 max_err[j] = e
         if stride > 0 and n % stride == 0:
             rec_z[n_stored, :] = z
-            record_signals(t, z, sc, rec_sig[n_stored])
+            # work still holds the evaluation at (t, z) that produced k[0].
+            store_signals(t, z, sc, work, status, rec_sig[n_stored])
             n_stored += 1
         if n == n_steps:
             break
-        k2, status = closed_loop_rhs(t + half, z + half * k1, sc)
+        # Stages 2..4 at t + c_s dt and z + c_s dt k_(s-1).
+        for s in range(1, RK4_STAGES):
+            h = RK4_NODES[s] * dt
+            rk4_stage_state(z, h, k[s - 1], z_stage)
+            status = closed_loop_rhs_into(t + h, z_stage, sc, work, k[s])
+            if status != STATUS_OK:
+                break
         if status != STATUS_OK:
-            return status, n, n_stored, z, max_err
-        k3, status = closed_loop_rhs(t + half, z + half * k2, sc)
+            break
+        rk4_update(z, dt / 6.0, k, z_next)
+        status = divergence(z_next)
         if status != STATUS_OK:
-            return status, n, n_stored, z, max_err
-        k4, status = closed_loop_rhs(t + dt, z + dt * k3, sc)
-        if status != STATUS_OK:
-            return status, n, n_stored, z, max_err
-        z_new = z + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        status = divergence(z_new)
-        if status != STATUS_OK:
-            return status, n, n_stored, z, max_err
-        z = z_new
-    return STATUS_OK, n_steps, n_stored, z, max_err
+            break
+        z[:] = z_next
+    return status, steps_done, n_stored, buffers[0]["z"].copy(), max_err
 
 
 @jit_parallel

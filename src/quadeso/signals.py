@@ -3,6 +3,11 @@
 A signal with C channels is ``s_c(t) = offset_c + sum_k A_ck sin(W_ck t + P_ck)``; its n-th time
 derivative is ``sum_k A_ck W_ck^n sin(W_ck t + P_ck + n pi/2)`` (plus the offset when n = 0), so
 every derivative a controller or a true-state computation needs is exact.
+
+The compiled core evaluates packed channels with :func:`eval_planned_sines_into`, which writes
+into a caller's buffers, allocates nothing, and visits only the terms that contribute, computing
+each distinct sine once, as listed by :func:`plan_sines` when a run starts;
+:func:`eval_sines_into` and :func:`eval_sines` are its allocating forms.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from quadeso._jit import jit
+from quadeso._jit import jit, jit_inline
 from quadeso.errors import ConfigError
 
 MAX_TERMS = 8
@@ -87,18 +92,105 @@ def pack_channels(channels: Sequence[Channel]) -> tuple[np.ndarray, np.ndarray, 
 
 
 @jit
+def plan_sines(amp: np.ndarray, freq: np.ndarray, phase: np.ndarray, start: np.ndarray,
+               term: np.ndarray, source: np.ndarray) -> None:
+    """List the terms that contribute, and which of them share a sine, to evaluate it once.
+
+    Terms of zero amplitude contribute nothing, and terms with equal frequency and phase have
+    bit-identical sines at any time and derivative order (the paper's T_x and T_y are the same
+    channel, and T_x repeats sin 0.5t).  A term (c, k) has the flat index c * MAX_TERMS + k.
+
+    Parameters
+    ----------
+    amp, freq, phase : ndarray, shape (C, MAX_TERMS)
+        Packed terms (see :func:`pack_channels`).
+    start : ndarray of int, shape (C + 1,)
+        Overwritten: the terms of nonzero amplitude are listed channel by channel in increasing
+        k, those of channel c at positions ``start[c]`` to ``start[c + 1] - 1``.
+    term : ndarray of int, shape (C * MAX_TERMS,)
+        Overwritten with the index k of each listed term.
+    source : ndarray of int, shape (C * MAX_TERMS,)
+        Overwritten with the flat index of the first term (in flat order) of nonzero amplitude
+        with the same frequency and phase as each listed term; that term computes the sine.
+    """
+    n_terms = amp.shape[1]
+    n = 0
+    for c in range(amp.shape[0]):
+        start[c] = n
+        for k in range(n_terms):
+            if amp[c, k] == 0.0:
+                continue
+            term[n] = k
+            source[n] = c * n_terms + k
+            for e in range(c * n_terms + k):
+                ce, ke = e // n_terms, e % n_terms
+                if (amp[ce, ke] != 0.0 and freq[ce, ke] == freq[c, k]
+                        and phase[ce, ke] == phase[c, k]):
+                    source[n] = e
+                    break
+            n += 1
+    start[amp.shape[0]] = n
+
+
+@jit_inline
+def eval_planned_sines_into(amp: np.ndarray, freq: np.ndarray, phase: np.ndarray,
+                            offset: np.ndarray, start: np.ndarray, term: np.ndarray,
+                            source: np.ndarray, t: float, order: int, sines: np.ndarray,
+                            out: np.ndarray) -> None:
+    """Write the ``order``-th derivative of every packed channel at time ``t`` into ``out``.
+
+    Parameters
+    ----------
+    amp, freq, phase : ndarray, shape (C, MAX_TERMS)
+        Packed terms (see :func:`pack_channels`).
+    offset : ndarray, shape (C,)
+    start, term, source : ndarray of int
+        Plan of these terms from :func:`plan_sines`.
+    t : float
+        Time [s].
+    order : int
+        Derivative order n >= 0.
+    sines : ndarray, shape (C * MAX_TERMS,)
+        Scratch: the sine of each term that computes one, by flat index.
+    out : ndarray, shape (C,)
+        Overwritten with the C channel values.
+    """
+    n_terms = amp.shape[1]
+    shift = order * (math.pi / 2.0)
+    for c in range(amp.shape[0]):
+        acc = offset[c] if order == 0 else 0.0
+        for i in range(start[c], start[c + 1]):
+            k = term[i]
+            w = freq[c, k]
+            if source[i] == c * n_terms + k:
+                sines[source[i]] = math.sin(w * t + phase[c, k] + shift)
+            acc += amp[c, k] * w**order * sines[source[i]]
+        out[c] = acc
+
+
+@jit
+def eval_sines_into(amp: np.ndarray, freq: np.ndarray, phase: np.ndarray, offset: np.ndarray,
+                    t: float, order: int, out: np.ndarray) -> None:
+    """Write the ``order``-th derivative of every packed channel at time ``t`` into ``out``.
+
+    Same as :func:`eval_planned_sines_into` with a plan made on the spot (this form allocates
+    the plan; the integrator makes it once per run instead).
+    """
+    start = np.empty(amp.shape[0] + 1, dtype=np.int64)
+    term = np.empty(amp.size, dtype=np.int64)
+    source = np.empty(amp.size, dtype=np.int64)
+    plan_sines(amp, freq, phase, start, term, source)
+    sines = np.empty(amp.size)
+    eval_planned_sines_into(amp, freq, phase, offset, start, term, source, t, order, sines, out)
+
+
+@jit
 def eval_sines(amp: np.ndarray, freq: np.ndarray, phase: np.ndarray, offset: np.ndarray,
                t: float, order: int) -> np.ndarray:
-    """``order``-th derivative of every packed channel at time ``t`` (numerical core)."""
-    n = amp.shape[0]
-    out = np.empty(n)
-    shift = order * (math.pi / 2.0)
-    for c in range(n):
-        acc = offset[c] if order == 0 else 0.0
-        for k in range(amp.shape[1]):
-            a = amp[c, k]
-            if a != 0.0:
-                w = freq[c, k]
-                acc += a * w**order * math.sin(w * t + phase[c, k] + shift)
-        out[c] = acc
+    """``order``-th derivative of every packed channel at time ``t``, as a new array.
+
+    Allocating form of :func:`eval_sines_into` (same arguments, minus ``out``).
+    """
+    out = np.empty(amp.shape[0])
+    eval_sines_into(amp, freq, phase, offset, t, order, out)
     return out
