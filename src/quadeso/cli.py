@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -50,6 +51,27 @@ def _number(kind: str):
         return value
     parse.__name__ = f"{kind} number"
     return parse
+
+
+COMPILE_NOTICE_AFTER_S = 1.5
+
+
+def _warm_core() -> None:
+    """Load the compiled core, saying so on stderr if that takes long (a first, cold compile)."""
+    import numpy as np
+
+    from quadeso import closed_loop as cl
+    from quadeso.experiments import experiment_config
+
+    notice = threading.Timer(COMPILE_NOTICE_AFTER_S, lambda: print(
+        "quadeso: compiling the numerical core (first use after installing; about a minute, "
+        "then cached)...", file=sys.stderr, flush=True))
+    notice.start()
+    try:
+        sc = experiment_config("hover", "sf-eso", duration=0.01, dt=0.005).pack()
+        cl.integrate(sc[()], 1, np.zeros((3, cl.N_Z)), np.zeros((3, cl.N_SIG)))
+    finally:
+        notice.cancel()
 
 
 def _add_reading_options(p: argparse.ArgumentParser) -> None:
@@ -195,6 +217,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if args.command in ("reproduce", "simulate", "bench"):
+            _warm_core()
         return COMMANDS[args.command](args)
     except QuadesoError as err:
         print(f"quadeso {args.command}: error: {err}", file=sys.stderr)

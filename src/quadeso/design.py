@@ -11,7 +11,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from quadeso.errors import ConfigError
@@ -87,6 +86,8 @@ def place_chain(poles: Sequence[complex], order: int) -> tuple[float, ...]:
                           f"got {poles.size}")
     if np.max(poles.real) >= 0:
         raise ConfigError(f"desired poles {poles.tolist()} are not all in the open left half-plane")
+    import control  # imported here: it takes about 1 s, and only pole placement needs it
+
     a, b = integrator_chain(order)
     repeated = len(np.unique(np.round(poles, 12))) < order
     k = control.acker(a, b, poles) if repeated else control.place(a, b, poles)

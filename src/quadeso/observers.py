@@ -15,13 +15,16 @@ hardware); the closed-loop simulator integrates the same equations inside its co
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 from scipy.linalg import expm
 
 from quadeso.design import eso_error_matrix, eso_gains
 from quadeso.errors import ConfigError
+
+if TYPE_CHECKING:
+    import control
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,8 @@ class LinearESO:
 
     def as_statespace(self) -> control.StateSpace:
         """The observer as a python-control system, inputs [y, v], outputs all estimates."""
+        import control  # imported here: it takes about 1 s to import
+
         a, b = self.matrices
         return control.ss(a, b, np.eye(self.order), np.zeros((self.order, 2)),
                           inputs=["y", "v"], name="eso")
