@@ -15,6 +15,7 @@ import os
 import platform
 import resource
 import statistics
+import subprocess
 import sys
 import time
 import tracemalloc
@@ -92,6 +93,43 @@ def random_phase_batch(config, n: int, seed: int = 0) -> np.ndarray:
     return b
 
 
+MEMORY_PROBE_N = 100_000
+MEMORY_PROBE_DURATION = 0.5
+_MEMORY_PROBE = """
+import json, resource, sys, time
+from quadeso.bench import random_phase_batch
+from quadeso.batch import run_batch
+from quadeso.experiments import experiment_config
+n, duration, dt = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
+run_batch(random_phase_batch(experiment_config("hover", "sf-eso", duration=dt, dt=dt), 2))
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+b = random_phase_batch(experiment_config("hover", "sf-eso", duration=duration, dt=dt), n)
+start = time.perf_counter()
+r = run_batch(b)
+el = time.perf_counter() - start
+print(json.dumps({"n": n, "seconds": el, "steps_per_s": float(r.t_stop.sum() / dt / el),
+                  "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+                  "rss_before_batch_bytes": base * 1024, "input_bytes": int(b.nbytes)}))
+"""
+
+
+def _memory_probe(dt: float) -> dict:
+    """Peak memory of a batch of MEMORY_PROBE_N scenarios, measured in a fresh process."""
+    p = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, str(MEMORY_PROBE_N),
+                        str(MEMORY_PROBE_DURATION), str(dt)], capture_output=True, text=True,
+                       check=True)
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def _process_time() -> float:
+    """Wall time of a whole ``quadeso simulate`` process (one 50 s run, cache warm)."""
+    cmd = [sys.executable, "-m", "quadeso.cli", "simulate", "--json"]
+    subprocess.run(cmd, capture_output=True, check=True)  # make sure the cache is warm
+    start = time.perf_counter()
+    subprocess.run(cmd, capture_output=True, check=True)
+    return time.perf_counter() - start
+
+
 def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
                   log: Callable[[str], None] = print) -> dict:
     """Run every approach once or more and return the measurements as a dict."""
@@ -140,20 +178,30 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
     iae["python_control"] = _python_control_run(rec, duration, dt)
     log(f"python-control: {single['python_control']:.2f} s")
 
+    # Batches: random disturbance phases, so that no two scenarios are alike.  --quick runs
+    # each scenario for 5 s instead of 50 s; runs/s are then given per 50 s run equivalent
+    # (scenario-steps/s divided by the steps of a 50 s run).
     batch: dict[str, dict] = {}
-    sizes = [1000, 10000] if quick else [1000, 10000, 100000]
-    for n in sizes:
-        b = random_phase_batch(cfg, n)
+    batch_duration = 5.0 if quick else duration
+    batch_cfg = experiment_config("hover", "sf-eso", dt=dt, duration=batch_duration)
+    for n in (1000, 10000):
+        b = random_phase_batch(batch_cfg, n)
         start = time.perf_counter()
         res = run_batch(b)
         el = time.perf_counter() - start
-        steps_run = int(res.t_stop.sum() / dt)
-        batch[str(n)] = {"seconds": el, "runs_per_s": n / el,
+        steps_run = float(res.t_stop.sum() / dt)
+        batch[str(n)] = {"seconds": el, "scenario_duration_s": batch_duration,
+                         "runs_per_s": steps_run / el / n_steps,
                          "scenario_steps_per_s": steps_run / el,
-                         "failed": int((~res.ok).sum()),
+                         "failed": int((~res.ok).sum()), "failures": res.failures(b["dt"]),
                          "input_bytes": int(b.nbytes)}
-        log(f"batch {n}: {el:.2f} s, {n / el:.0f} runs/s, {steps_run / el / 1e6:.2f} M steps/s")
+        log(f"batch {n}: {el:.2f} s, {steps_run / el / 1e6:.2f} M steps/s")
         del b, res
+    probe = _memory_probe(dt)
+    log(f"batch {MEMORY_PROBE_N} ({MEMORY_PROBE_DURATION} s each): peak RSS "
+        f"{probe['peak_rss_bytes'] / 2**20:.0f} MiB")
+    process_s = _process_time()
+    log(f"whole 'quadeso simulate' process: {process_s:.2f} s")
 
     return {
         "scenario": f"hover, SF-ESO, paper disturbance, {duration:g} s, RK4 dt = {dt:g} s "
@@ -161,6 +209,8 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
         "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
                     "python": sys.version.split()[0], "processor": platform.processor()},
         "first_call_s": warm_s,
+        "process_simulate_s": process_s,
+        "memory_probe": probe,
         "single_s": single,
         "ratio_to_compiled": {k: v / single["compiled"] for k, v in single.items()},
         "ns_per_rk4_step": {k: v / n_steps * 1e9 for k, v in single.items()},
@@ -191,13 +241,21 @@ def format_table(data: dict) -> str:
         lines.append(f"| {names.get(k, k)} | {t} | {data['ratio_to_compiled'][k]:.1f}x | "
                      f"{data['ns_per_rk4_step'][k]:.0f} | "
                      f"{'' if iae is None else f'{iae:.6f}'} |")
-    lines += ["", "| batch size | wall time | runs/s | scenario-steps/s | failed |",
-              "|---|---|---|---|---|"]
+    lines += ["", "| batch size | s per scenario | wall time | 50 s runs/s | scenario-steps/s "
+              "| failed |", "|---|---|---|---|---|---|"]
     for n, b in data["batch"].items():
-        lines.append(f"| {n} | {b['seconds']:.2f} s | {b['runs_per_s']:.0f} | "
-                     f"{b['scenario_steps_per_s'] / 1e6:.2f} M | {b['failed']} |")
-    lines += ["", f"First call (compile or load from cache): {data['first_call_s']:.2f} s; "
-              f"process peak RSS {data['max_rss_bytes'] / 2**20:.0f} MiB."]
+        lines.append(f"| {n} | {b['scenario_duration_s']:g} | {b['seconds']:.2f} s | "
+                     f"{b['runs_per_s']:.0f} | {b['scenario_steps_per_s'] / 1e6:.2f} M | "
+                     f"{b['failed']} |")
+    probe = data["memory_probe"]
+    lines += ["", f"Batch of {probe['n']} scenarios ({MEMORY_PROBE_DURATION:g} s each, fresh "
+              f"process): peak RSS {probe['peak_rss_bytes'] / 2**20:.0f} MiB, of which the "
+              f"scenario array is {probe['input_bytes'] / 2**20:.0f} MiB; "
+              f"{probe['steps_per_s'] / 1e6:.2f} M scenario-steps/s.",
+              f"A whole `quadeso simulate` process (one 50 s run, compiled core cached): "
+              f"{data['process_simulate_s']:.2f} s."]
+    for b in data["batch"].values():
+        lines += [f"- {f}" for f in b["failures"]]
     return "\n".join(lines)
 
 
