@@ -64,7 +64,7 @@ def _warm_core() -> None:
     from quadeso.experiments import experiment_config
 
     notice = threading.Timer(COMPILE_NOTICE_AFTER_S, lambda: print(
-        "quadeso: compiling the numerical core (first use after installing; about a minute, "
+        "quadeso: compiling the numerical core (first use after installing; about 30 s, "
         "then cached)...", file=sys.stderr, flush=True))
     notice.start()
     try:

@@ -5,10 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from quadeso.errors import ConfigError
-from quadeso.signals import Channel, Sine, pack_channels
+from quadeso.signals import Channel, ChannelSet, Sine
 from quadeso.states import DISTURBANCE_CHANNELS
 
 
@@ -17,7 +15,7 @@ def _zero() -> Channel:
 
 
 @dataclass(frozen=True, slots=True)
-class Disturbance:
+class Disturbance(ChannelSet):
     """Disturbance forces T_x, T_y, T_z [N] (earth frame, eqs. (1)-(3)) and torques [N m].
 
     Each channel is a constant plus a sum of sines (:class:`quadeso.signals.Channel`).
@@ -34,14 +32,6 @@ class Disturbance:
     def channels(self) -> tuple[Channel, ...]:
         """The six channels in the order of :data:`quadeso.states.DISTURBANCE_CHANNELS`."""
         return (self.tx, self.ty, self.tz, self.tphi, self.ttheta, self.tpsi)
-
-    def __call__(self, t: float | np.ndarray, order: int = 0) -> np.ndarray:
-        """Values (or ``order``-th derivatives) of the six channels at ``t``; shape (6, ...)."""
-        return np.array([ch(t, order) for ch in self.channels])
-
-    def pack(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Arrays (amplitude, frequency, phase, offset) for the numerical core."""
-        return pack_channels(self.channels)
 
     @property
     def has_roll_pitch_torque(self) -> bool:

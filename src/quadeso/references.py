@@ -5,9 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
-from quadeso.signals import Channel, Sine, pack_channels
+from quadeso.signals import Channel, ChannelSet, Sine
 
 
 def _zero() -> Channel:
@@ -15,7 +13,7 @@ def _zero() -> Channel:
 
 
 @dataclass(frozen=True, slots=True)
-class Reference:
+class Reference(ChannelSet):
     """Desired outputs, one :class:`quadeso.signals.Channel` per axis (x, y, z, psi)."""
 
     x: Channel = field(default_factory=_zero)
@@ -27,14 +25,6 @@ class Reference:
     def channels(self) -> tuple[Channel, ...]:
         """The four channels in the order of :data:`quadeso.states.AXES`."""
         return (self.x, self.y, self.z, self.psi)
-
-    def __call__(self, t: float | np.ndarray, order: int = 0) -> np.ndarray:
-        """Values (or ``order``-th derivatives) of the four channels at ``t``; shape (4, ...)."""
-        return np.array([ch(t, order) for ch in self.channels])
-
-    def pack(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Arrays (amplitude, frequency, phase, offset) for the numerical core."""
-        return pack_channels(self.channels)
 
 
 def hover_reference(position: tuple[float, float, float] = (1.0, -1.0, 2.0),

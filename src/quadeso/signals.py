@@ -76,6 +76,25 @@ class Channel:
         return out if out.ndim else float(out)
 
 
+class ChannelSet:
+    """Mixin of a record of named channels: evaluation and packing of all of them at once."""
+
+    __slots__ = ()
+
+    @property
+    def channels(self) -> tuple[Channel, ...]:
+        """The channels in their fixed order (defined by each record)."""
+        raise NotImplementedError
+
+    def __call__(self, t: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """Values (or ``order``-th derivatives) of every channel at ``t``; shape (C, ...)."""
+        return np.array([ch(t, order) for ch in self.channels])
+
+    def pack(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Arrays (amplitude, frequency, phase, offset) for the numerical core."""
+        return pack_channels(self.channels)
+
+
 def pack_channels(channels: Sequence[Channel]) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                          np.ndarray]:
     """Pack channels into (amplitude, frequency, phase, offset) arrays for the core."""
