@@ -36,7 +36,7 @@ def test_batch_varies_parameters_and_keeps_other_results_when_one_fails():
     assert list(r.status[:3]) == ["ok"] * 3
     assert r.status[3] == "singular-thrust"
     assert len(set(np.round(r.iae[:3, 2], 9))) == 3
-    fails = r.failures(b["dt"])
+    fails = r.failures()
     assert len(fails) == 1 and fails[0].startswith("scenario 3:") and "t = 0" in fails[0]
 
 
@@ -67,3 +67,35 @@ def test_interrupted_batch_keeps_finished_chunks():
     r = run_batch(b, chunk=2, progress=progress)
     assert r.completed == 2
     assert list(r.status) == ["ok", "ok"] + ["not-run"] * 4
+
+
+def test_varied_batch_equals_the_same_records():
+    from quadeso.batch import VariedBatch
+
+    base = experiment_config("hover", "sf-eso", duration=2.0)
+    masses = np.array([0.5, 0.6, 0.7, 0.8, 0.9])
+    plant = np.repeat(base.pack()["plant"][None], 5, axis=0)
+    plant[:, MASS] = masses
+    varied = run_batch(VariedBatch.from_config(base, plant=plant), chunk=2)
+    records = replicate(base, 5)
+    records["plant"][:, MASS] = masses
+    full = run_batch(records)
+    np.testing.assert_array_equal(varied.z_final, full.z_final)
+    assert list(varied.status) == list(full.status)
+
+
+def test_varied_batch_checks_every_chunk_before_running_any():
+    from quadeso.batch import VariedBatch
+
+    base = experiment_config("hover", "sf-eso", duration=1.0)
+    dt = np.full(7, base.dt)
+    dt[6] = 0.05
+    b = VariedBatch.from_config(base, dt=dt)
+    with pytest.raises(ConfigError, match=r"scenario 6: dt = 0\.05 s is too large"):
+        run_batch(b, chunk=2)
+    with pytest.raises(ConfigError, match="different numbers of scenarios"):
+        VariedBatch.from_config(base, dt=dt, n_steps=np.ones(3, dtype=np.int64))
+    with pytest.raises(ConfigError, match="unknown scenario field 'mass'"):
+        VariedBatch.from_config(base, mass=dt)
+    with pytest.raises(ConfigError, match=r"needs shape \(N, \(5,\)\)"):
+        VariedBatch.from_config(base, plant=np.ones((7, 4)))

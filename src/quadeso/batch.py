@@ -29,8 +29,10 @@ def replicate(config: SimulationConfig, n: int) -> np.ndarray:
     return np.repeat(config.pack()[None], n, axis=0)
 
 
-def validate_batch(scenarios: np.ndarray) -> None:
+def validate_batch(scenarios: np.ndarray, offset: int = 0) -> None:
     """Check every scenario before the kernel runs; raise ConfigError naming the first bad index.
+
+    ``offset`` is added to the indices in messages (for a chunk of a larger batch).
 
     Checks: non-finite numbers in any field, non-positive physical parameters, step or count of
     steps not positive, ESO orders out of range, and an RK4 step at which some scenario's
@@ -47,21 +49,21 @@ def validate_batch(scenarios: np.ndarray) -> None:
             bad = ~np.isfinite(values.reshape(n, -1)).all(axis=1)
             if bad.any():
                 i = int(np.argmax(bad))
-                raise ConfigError(f"scenario {i}: field '{name}' has a non-finite value")
+                raise ConfigError(f"scenario {i + offset}: field '{name}' has a non-finite value")
     for name in ("plant", "model"):
         bad = (scenarios[name] <= 0).any(axis=1)
         if bad.any():
             i = int(np.argmax(bad))
-            raise ConfigError(f"scenario {i}: {name} parameters must be positive, got "
+            raise ConfigError(f"scenario {i + offset}: {name} parameters must be positive, got "
                               f"{scenarios[name][i].tolist()}")
     for check, what in ((scenarios["dt"] <= 0, "dt must be > 0"),
                         (scenarios["n_steps"] < 1, "n_steps must be >= 1")):
         if check.any():
-            raise ConfigError(f"scenario {int(np.argmax(check))}: {what}")
+            raise ConfigError(f"scenario {int(np.argmax(check)) + offset}: {what}")
     order = scenarios["eso_order"]
     if ((order < 0) | (order > cl.MAX_ESO_ORDER)).any():
         i = int(np.argmax(((order < 0) | (order > cl.MAX_ESO_ORDER)).any(axis=1)))
-        raise ConfigError(f"scenario {i}: ESO order out of range 0..{cl.MAX_ESO_ORDER}")
+        raise ConfigError(f"scenario {i + offset}: ESO order out of range 0..{cl.MAX_ESO_ORDER}")
     # beta_1 = n omega for bandwidth-parameterized gains, so omega = beta_1 / n.
     with np.errstate(divide="ignore", invalid="ignore"):
         omega = np.where(order > 0, scenarios["eso_beta"][:, :, 0] / np.maximum(order, 1), 0.0)
@@ -71,8 +73,8 @@ def validate_batch(scenarios: np.ndarray) -> None:
         i = int(np.argmax(bad))
         j = int(np.argmax(h[i]))
         raise ConfigError(
-            f"scenario {i}: dt = {scenarios['dt'][i]:g} s is too large for the ESO of axis "
-            f"{AXES[j]} (omega = {omega[i, j]:g} rad/s, omega*dt = {h[i, j]:.4g} >= "
+            f"scenario {i + offset}: dt = {scenarios['dt'][i]:g} s is too large for the ESO of "
+            f"axis {AXES[j]} (omega = {omega[i, j]:g} rad/s, omega*dt = {h[i, j]:.4g} >= "
             f"{RK4_REAL_STABILITY_LIMIT:.4f}, where RK4 is unstable on the observer)")
 
 
@@ -90,6 +92,8 @@ class BatchResult:
     iae, ise, itae, effort, max_abs, rms : ndarray (N, 4)
         Metrics per scenario and axis (x, y, z, psi), over [0, t_stop].
     z_final : ndarray (N, N_Z)
+    dt : ndarray (N,)
+        RK4 step of each scenario [s].
     completed : int
         Number of scenarios that ran (all of them unless interrupted).
     """
@@ -103,6 +107,7 @@ class BatchResult:
     max_abs: np.ndarray
     rms: np.ndarray
     z_final: np.ndarray
+    dt: np.ndarray
     completed: int
 
     @property
@@ -110,11 +115,12 @@ class BatchResult:
         """Boolean mask of scenarios that reached their final time."""
         return self.status == Status.OK.value
 
-    def failures(self, dt: np.ndarray) -> list[str]:
+    def failures(self) -> list[str]:
         """One message per failed scenario, naming its index, time and reason."""
         out = []
         for i in np.flatnonzero((~self.ok) & (self.status != "not-run")):
-            msg = status_message(Status(self.status[i]), float(self.t_stop[i]), float(dt[i]))
+            msg = status_message(Status(self.status[i]), float(self.t_stop[i]),
+                                 float(self.dt[i]))
             out.append(f"scenario {i}: {msg}")
         return out
 
@@ -122,31 +128,105 @@ class BatchResult:
 DEFAULT_CHUNK = 8192
 
 
-def run_batch(scenarios: np.ndarray, *, chunk: int = DEFAULT_CHUNK,
-              progress: Callable[[int, int], None] | None = None) -> BatchResult:
-    """Validate, then run every scenario on all cores; memory does not grow with the steps.
+@dataclass(frozen=True)
+class VariedBatch:
+    """N scenarios that share a base scenario and differ in some fields.
 
-    Scenarios run in chunks of ``chunk``; ``progress(done, total)`` is called after each.  On
-    KeyboardInterrupt the finished chunks are returned (``completed`` < N, the rest "not-run").
+    Only the varied fields are held for all N; full records are made a chunk at a time, so a
+    Monte Carlo study of 100,000 scenarios needs memory for its parameters, not for 100,000
+    records.
+
+    Attributes
+    ----------
+    base : ndarray
+        0-d record of :data:`quadeso.closed_loop.SCENARIO_DTYPE` (``config.pack()``).
+    vary : dict
+        Field name -> array whose first axis has length N and whose other axes are the field's
+        shape, e.g. ``{"dist_phase": phases}`` with phases of shape (N, 6, MAX_TERMS).
     """
-    validate_batch(scenarios)
-    n = scenarios.shape[0]
+
+    base: np.ndarray
+    vary: dict[str, np.ndarray]
+
+    def __post_init__(self) -> None:
+        if self.base.dtype != cl.SCENARIO_DTYPE or self.base.shape != ():
+            raise ConfigError("VariedBatch.base must be one scenario record (config.pack())")
+        if not self.vary:
+            raise ConfigError("VariedBatch needs at least one varied field")
+        lengths = {}
+        for name, values in self.vary.items():
+            if name not in cl.SCENARIO_DTYPE.names:
+                raise ConfigError(f"unknown scenario field '{name}'; known: "
+                                  f"{', '.join(cl.SCENARIO_DTYPE.names)}")
+            shape = cl.SCENARIO_DTYPE[name].shape
+            values = np.asarray(values)
+            if values.ndim != 1 + len(shape) or values.shape[1:] != shape:
+                raise ConfigError(f"varied field '{name}' needs shape (N, {shape}), got "
+                                  f"{values.shape}")
+            lengths[name] = values.shape[0]
+        if len(set(lengths.values())) != 1:
+            raise ConfigError(f"varied fields have different numbers of scenarios: {lengths}")
+
+    @classmethod
+    def from_config(cls, config: SimulationConfig, **vary: np.ndarray) -> VariedBatch:
+        """The batch of ``config`` with the given fields varied."""
+        return cls(config.pack(), dict(vary))
+
+    def __len__(self) -> int:
+        return len(next(iter(self.vary.values())))
+
+    def chunk(self, start: int, stop: int) -> np.ndarray:
+        """Full records of scenarios start..stop-1."""
+        out = np.repeat(self.base[None], stop - start, axis=0)
+        for name, values in self.vary.items():
+            out[name] = values[start:stop]
+        return out
+
+
+def _chunks(scenarios: np.ndarray | VariedBatch, chunk: int):
+    n = len(scenarios)
+    for start in range(0, n, chunk):
+        stop = min(n, start + chunk)
+        block = (scenarios.chunk(start, stop) if isinstance(scenarios, VariedBatch)
+                 else scenarios[start:stop])
+        yield start, stop, block
+
+
+def run_batch(scenarios: np.ndarray | VariedBatch, *, chunk: int = DEFAULT_CHUNK,
+              progress: Callable[[int, int], None] | None = None) -> BatchResult:
+    """Validate every scenario, then run them all on all cores.
+
+    Memory does not grow with the number of steps: only end results are kept.  ``scenarios``
+    is an array of records or a :class:`VariedBatch`.  They run in chunks of ``chunk``;
+    ``progress(done, total)`` is called after each.  On KeyboardInterrupt the finished chunks
+    are returned (``completed`` < N, the rest "not-run").
+    """
+    if isinstance(scenarios, np.ndarray) and (scenarios.dtype != cl.SCENARIO_DTYPE
+                                              or scenarios.ndim != 1):
+        raise ConfigError("a batch must be a 1-D array of quadeso.closed_loop.SCENARIO_DTYPE "
+                          "or a VariedBatch")
+    n = len(scenarios)
+    if n == 0:
+        raise ConfigError("the batch is empty")
+    dt = np.zeros(n)
+    for start, stop, block in _chunks(scenarios, chunk):  # every check before any run
+        validate_batch(block, offset=start)
+        dt[start:stop] = block["dt"]
     status = np.full(n, cl.STATUS_NOT_RUN, dtype=np.int64)
     steps = np.zeros(n, dtype=np.int64)
     z_final = np.zeros((n, cl.N_Z))
     max_err = np.zeros((n, N_AXES))
     done = 0
     try:
-        while done < n:
-            stop = min(n, done + chunk)
-            cl.integrate_batch(scenarios[done:stop], status[done:stop], steps[done:stop],
-                               z_final[done:stop], max_err[done:stop])
+        for start, stop, block in _chunks(scenarios, chunk):
+            cl.integrate_batch(block, status[start:stop], steps[start:stop],
+                               z_final[start:stop], max_err[start:stop])
             done = stop
             if progress is not None:
                 progress(done, n)
     except KeyboardInterrupt:
         pass
-    t_stop = steps * scenarios["dt"]
+    t_stop = steps * dt
     names = np.array(["not-run" if s == cl.STATUS_NOT_RUN else status_of(s).value
                       for s in status], dtype=object)
     q = z_final[:, cl.Z_QUAD:cl.Z_QUAD + cl.N_QUAD * N_AXES].reshape(n, cl.N_QUAD, N_AXES)
@@ -155,7 +235,7 @@ def run_batch(scenarios: np.ndarray, *, chunk: int = DEFAULT_CHUNK,
     return BatchResult(status=names, t_stop=t_stop, iae=q[:, cl.QUAD_IAE].copy(),
                        ise=q[:, cl.QUAD_ISE].copy(), itae=q[:, cl.QUAD_ITAE].copy(),
                        effort=q[:, cl.QUAD_EFFORT].copy(), max_abs=max_err, rms=rms,
-                       z_final=z_final, completed=done)
+                       z_final=z_final, dt=dt, completed=done)
 
 
 def single_metrics(result: BatchResult, i: int):

@@ -25,9 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from quadeso import closed_loop as cl
-from quadeso.batch import replicate, run_batch
+from quadeso.batch import VariedBatch, run_batch
 from quadeso.config import DEFAULT_DT
 from quadeso.experiments import experiment_config
+from quadeso.signals import MAX_TERMS
 from quadeso.simulate import Engine, simulate
 from quadeso.states import N_DIST_CHANNELS
 
@@ -84,13 +85,11 @@ def _load_c_reference():
     return module, ""
 
 
-def random_phase_batch(config, n: int, seed: int = 0) -> np.ndarray:
-    """``n`` copies of ``config`` whose disturbance sines get random phases."""
-    b = replicate(config, n)
+def random_phase_batch(config, n: int, seed: int = 0) -> VariedBatch:
+    """``n`` scenarios of ``config`` whose disturbance sines get random phases."""
     rng = np.random.default_rng(seed)
-    b["dist_phase"][:] = rng.uniform(0.0, 2 * np.pi, size=(n, N_DIST_CHANNELS, b["dist_phase"]
-                                                           .shape[2]))
-    return b
+    phases = rng.uniform(0.0, 2 * np.pi, size=(n, N_DIST_CHANNELS, MAX_TERMS))
+    return VariedBatch.from_config(config, dist_phase=phases)
 
 
 MEMORY_PROBE_N = 100_000
@@ -109,7 +108,8 @@ r = run_batch(b)
 el = time.perf_counter() - start
 print(json.dumps({"n": n, "seconds": el, "steps_per_s": float(r.t_stop.sum() / dt / el),
                   "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-                  "rss_before_batch_bytes": base * 1024, "input_bytes": int(b.nbytes)}))
+                  "rss_before_batch_bytes": base * 1024,
+                  "input_bytes": int(sum(v.nbytes for v in b.vary.values()))}))
 """
 
 
@@ -193,8 +193,8 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
         batch[str(n)] = {"seconds": el, "scenario_duration_s": batch_duration,
                          "runs_per_s": steps_run / el / n_steps,
                          "scenario_steps_per_s": steps_run / el,
-                         "failed": int((~res.ok).sum()), "failures": res.failures(b["dt"]),
-                         "input_bytes": int(b.nbytes)}
+                         "failed": int((~res.ok).sum()), "failures": res.failures(),
+                         "input_bytes": int(sum(v.nbytes for v in b.vary.values()))}
         log(f"batch {n}: {el:.2f} s, {steps_run / el / 1e6:.2f} M steps/s")
         del b, res
     probe = _memory_probe(dt)
@@ -249,8 +249,10 @@ def format_table(data: dict) -> str:
                      f"{b['failed']} |")
     probe = data["memory_probe"]
     lines += ["", f"Batch of {probe['n']} scenarios ({MEMORY_PROBE_DURATION:g} s each, fresh "
-              f"process): peak RSS {probe['peak_rss_bytes'] / 2**20:.0f} MiB, of which the "
-              f"scenario array is {probe['input_bytes'] / 2**20:.0f} MiB; "
+              f"process, random phases as a VariedBatch): peak RSS "
+              f"{probe['peak_rss_bytes'] / 2**20:.0f} MiB (before the batch "
+              f"{probe['rss_before_batch_bytes'] / 2**20:.0f} MiB; varied fields "
+              f"{probe['input_bytes'] / 2**20:.0f} MiB); "
               f"{probe['steps_per_s'] / 1e6:.2f} M scenario-steps/s.",
               f"A whole `quadeso simulate` process (one 50 s run, compiled core cached): "
               f"{data['process_simulate_s']:.2f} s."]
