@@ -5,7 +5,7 @@ Dynamic feedback linearization, state feedback and extended state observers on a
 :class:`SimulationConfig`, or :func:`quadeso.experiments.experiment_config` for the paper's runs.
 """
 
-from quadeso.batch import BatchResult, replicate, run_batch
+from quadeso.batch import BatchResult, VariedBatch, replicate, run_batch
 from quadeso.config import (
     Controller,
     DisturbanceEntry,
@@ -56,6 +56,7 @@ __all__ = [
     "SimulationResult",
     "StateFeedbackGains",
     "Status",
+    "VariedBatch",
     "circle_reference",
     "constant_disturbance",
     "eso_gains",
