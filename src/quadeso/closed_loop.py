@@ -189,15 +189,6 @@ def reference_derivatives_into(sc, work, t: float, max_order: int, out: np.ndarr
             out[:, k] = 0.0
 
 
-@jit
-def reference_derivatives(sc, t: float, max_order: int) -> np.ndarray:
-    """R_j^(k)(t) for axes j and k = 0..max_order; shape (4, 5), unused orders zero."""
-    buffers = new_workspace(sc)
-    out = np.empty((N_AXES, MAX_REFERENCE_ORDER + 1))
-    reference_derivatives_into(sc, buffers[0], t, max_order, out)
-    return out
-
-
 @jit_inline
 def disturbance_into(sc, work, t: float, order: int, out: np.ndarray) -> None:
     """Write the ``order``-th derivative of the six disturbance channels at ``t`` into ``out``."""
