@@ -18,6 +18,7 @@ from quadeso.result import (
     status_message,
     status_of,
 )
+from quadeso.states import N_AXES, OUTPUT_STATE
 
 
 class Engine(StrEnum):
@@ -113,8 +114,9 @@ def _simulate_ivp(config: SimulationConfig, sc: np.ndarray, method: str, rtol: f
     sig = np.zeros((len(t), cl.N_SIG))
     for i in range(len(t)):
         cl.record_signals(float(t[i]), z[i], rec, sig[i])
-    err = np.abs(sig[:, cl.SIG_REF:cl.SIG_REF + 4] - z[:, [0, 2, 4, 12]]) if len(t) else (
-        np.zeros((1, 4)))
+    outputs = z[:, [cl.Z_PLANT + i for i in OUTPUT_STATE]]
+    err = np.abs(sig[:, cl.SIG_REF:cl.SIG_REF + N_AXES] - outputs) if len(t) else (
+        np.zeros((1, N_AXES)))
     z_end = z[-1] if len(t) else z0
     if status.ok:
         t_stop = float(t[-1])
