@@ -152,9 +152,9 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
     reps = 5 if quick else 20
     single["compiled"] = _median_time(lambda: cl.integrate(rec, 0, empty_z, empty_sig), reps)
     iae["compiled"] = float(cl.integrate(rec, 0, empty_z, empty_sig)[3][iae_index])
+    single["compiled_recorded"] = _median_time(lambda: simulate(cfg), max(3, reps // 4))
     circle = experiment_config("circle", "sf-eso", dt=dt)
     single["compiled_circle"] = _median_time(lambda: simulate(circle), max(3, reps // 4))
-    single["compiled_recorded"] = _median_time(lambda: simulate(cfg), max(3, reps // 4))
     memory["compiled_recorded"] = _peak_numpy_bytes(lambda: simulate(cfg))
     log(f"compiled: {single['compiled'] * 1e3:.2f} ms")
 
@@ -233,7 +233,7 @@ def format_table(data: dict) -> str:
              "|---|---|---|---|---|"]
     names = {"compiled": "quadeso compiled (numba), metrics only",
              "compiled_recorded": "quadeso compiled, full time series (simulate)",
-             "compiled_circle": "the same for the circle experiment (simulate)",
+             "compiled_circle": "quadeso compiled, full time series, circle experiment",
              "c": "hand-written C, gcc -O3 (benchmarks/c)",
              "reference": "quadeso reference engine (interpreted RK4 driver)",
              "solve_ivp": f"scipy solve_ivp RK45 (rtol {IVP_RTOL:g}) on quadeso's RHS",
