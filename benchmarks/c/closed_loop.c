@@ -175,19 +175,25 @@ static inline double int_power(double a, int64_t e)
     return r;
 }
 
-/* eval_sines: order-th derivative of each of n channels at t. */
+/* eval_sines: order-th derivative of each of n channels at t.  As in signals.py, the n-th
+   derivative of sin(w t + p) is w^n times sin, cos, -sin, -cos of (w t + p) for n mod 4 = 0..3
+   (each call evaluates its own sine or cosine; quadeso shares them between orders and terms). */
 static inline void eval_sines(int n, const double amp[][MAX_TERMS], const double freq[][MAX_TERMS],
                               const double phase[][MAX_TERMS], const double *offset, double t,
                               int order, double *out)
 {
-    const double shift = (double)order * (M_PI / 2.0);
+    const int quadrant = order % 4;
+    const double sign = quadrant < 2 ? 1.0 : -1.0;
+    const int use_cos = quadrant % 2 == 1;
     for (int c = 0; c < n; c++) {
         double acc = order == 0 ? offset[c] : 0.0;
         for (int k = 0; k < MAX_TERMS; k++) {
             const double a = amp[c][k];
             if (a != 0.0) {
                 const double w = freq[c][k];
-                acc += a * int_power(w, order) * sin(w * t + phase[c][k] + shift);
+                const double arg = w * t + phase[c][k];
+                const double base = use_cos ? cos(arg) : sin(arg);
+                acc += a * int_power(w, order) * (sign * base);
             }
         }
         out[c] = acc;

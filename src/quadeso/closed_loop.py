@@ -39,7 +39,7 @@ from quadeso.dynamics import (
     translational_derivatives_into,
 )
 from quadeso.params import N_PARAMS
-from quadeso.signals import MAX_TERMS, eval_planned_sines_into, plan_sines
+from quadeso.signals import MAX_TERMS, eval_planned_sines_into, plan_sines, sine_table_into
 from quadeso.states import N_AXES, N_DIST_CHANNELS, N_STATES, N_TRANSLATIONAL, S
 
 MAX_ESO_ORDER = 8
@@ -133,7 +133,10 @@ WORK_DTYPE = np.dtype([
     ("ref_start", "i8", (N_AXES + 1,)),
     ("ref_term", "i8", (N_AXES * MAX_TERMS,)),
     ("ref_source", "i8", (N_AXES * MAX_TERMS,)),
-    ("sines", "f8", (max(N_DIST_CHANNELS, N_AXES) * MAX_TERMS,)),  # each distinct sine
+    ("dist_sin", "f8", (N_DIST_CHANNELS * MAX_TERMS,)),  # sin / cos of each distinct
+    ("dist_cos", "f8", (N_DIST_CHANNELS * MAX_TERMS,)),  # disturbance term at signal_time
+    ("ref_sin", "f8", (N_AXES * MAX_TERMS,)),            # ... and reference term
+    ("ref_cos", "f8", (N_AXES * MAX_TERMS,)),
     ("dist", "f8", (N_DIST_CHANNELS,)),  # disturbance channels
     ("dist_dot", "f8", (N_DIST_CHANNELS,)),   # their rates (only if the true feedback needs them)
     ("dist_ddot", "f8", (N_DIST_CHANNELS,)),  # their second derivatives (only store_signals)
@@ -175,26 +178,30 @@ def new_workspace(sc) -> np.ndarray:
 
 
 @jit_inline
-def reference_derivatives_into(sc, work, t: float, max_order: int, out: np.ndarray) -> None:
-    """Write R_j^(k)(t) for axes j and k = 0..max_order into ``out`` (4, 5); other orders zero.
+def reference_derivatives_into(sc, work, max_order: int, out: np.ndarray) -> None:
+    """Write R_j^(k) for axes j and k = 0..max_order into ``out`` (4, 5); other orders zero.
 
-    ``work`` is the scenario's workspace record (its sine plan and scratch are used).
+    ``work`` is the scenario's workspace record, holding the sine table of the reference at the
+    time of interest (see :func:`time_signals_into`).
     """
     for k in range(MAX_REFERENCE_ORDER + 1):
         if k <= max_order:
-            eval_planned_sines_into(sc["ref_amp"], sc["ref_freq"], sc["ref_phase"],
-                                    sc["ref_offset"], work["ref_start"], work["ref_term"],
-                                    work["ref_source"], t, k, work["sines"], out[:, k])
+            eval_planned_sines_into(sc["ref_amp"], sc["ref_freq"], sc["ref_offset"],
+                                    work["ref_start"], work["ref_term"], work["ref_source"], k,
+                                    work["ref_sin"], work["ref_cos"], out[:, k])
         else:
             out[:, k] = 0.0
 
 
 @jit_inline
-def disturbance_into(sc, work, t: float, order: int, out: np.ndarray) -> None:
-    """Write the ``order``-th derivative of the six disturbance channels at ``t`` into ``out``."""
-    eval_planned_sines_into(sc["dist_amp"], sc["dist_freq"], sc["dist_phase"],
-                            sc["dist_offset"], work["dist_start"], work["dist_term"],
-                            work["dist_source"], t, order, work["sines"], out)
+def disturbance_into(sc, work, order: int, out: np.ndarray) -> None:
+    """Write the ``order``-th derivative of the six disturbance channels into ``out``.
+
+    At the time of the disturbance sine table in ``work`` (see :func:`time_signals_into`).
+    """
+    eval_planned_sines_into(sc["dist_amp"], sc["dist_freq"], sc["dist_offset"],
+                            work["dist_start"], work["dist_term"], work["dist_source"], order,
+                            work["dist_sin"], work["dist_cos"], out)
 
 
 @jit_inline
@@ -206,18 +213,22 @@ def time_signals_into(t: float, sc, work) -> None:
     """
     if work["signal_time"] == t:
         return
+    sine_table_into(sc["dist_freq"], sc["dist_phase"], work["dist_start"], work["dist_term"],
+                    work["dist_source"], t, work["dist_sin"], work["dist_cos"])
+    sine_table_into(sc["ref_freq"], sc["ref_phase"], work["ref_start"], work["ref_term"],
+                    work["ref_source"], t, work["ref_sin"], work["ref_cos"])
     dist = work["dist"]
-    disturbance_into(sc, work, t, 0, dist)
+    disturbance_into(sc, work, 0, dist)
     if sc["entry"] == ENTRY_FORCE:
         if sc["feedback"] == FEEDBACK_TRUE:
-            disturbance_into(sc, work, t, 1, work["dist_dot"])
+            disturbance_into(sc, work, 1, work["dist_dot"])
     else:
         # The yaw torque enters through v_psi instead; roll and pitch torques act as usual.
         torque = work["torque"]
         for i in range(N_TRANSLATIONAL):
             torque[i] = dist[N_TRANSLATIONAL + i]
         torque[YAW_TORQUE] = 0.0
-    reference_derivatives_into(sc, work, t, MAX_REFERENCE_ORDER if sc["feedforward"] else 0,
+    reference_derivatives_into(sc, work, MAX_REFERENCE_ORDER if sc["feedforward"] else 0,
                                work["ref"])
     work["signal_time"] = t
 
@@ -407,7 +418,7 @@ def store_signals(t: float, z: np.ndarray, sc, work, status: int, out: np.ndarra
     plant_derivative_into(x, u_bar, force, torque, sc["plant"], work["r3"], dx)
     force_ddot = work["no_force"][0:N_TRANSLATIONAL]
     if sc["entry"] == ENTRY_FORCE:
-        disturbance_into(sc, work, t, 2, work["dist_ddot"])
+        disturbance_into(sc, work, 2, work["dist_ddot"])
         force_ddot = work["dist_ddot"][0:N_TRANSLATIONAL]
     top = work["top"]
     output_highest_derivatives_into(x, dx, force_ddot, sc["plant"], work["r3"], work["jac"],

@@ -4,10 +4,11 @@ A signal with C channels is ``s_c(t) = offset_c + sum_k A_ck sin(W_ck t + P_ck)`
 derivative is ``sum_k A_ck W_ck^n sin(W_ck t + P_ck + n pi/2)`` (plus the offset when n = 0), so
 every derivative a controller or a true-state computation needs is exact.
 
-The compiled core evaluates packed channels with :func:`eval_planned_sines_into`, which writes
-into a caller's buffers, allocates nothing, and visits only the terms that contribute, computing
-each distinct sine once, as listed by :func:`plan_sines` when a run starts;
-:func:`eval_sines_into` and :func:`eval_sines` are its allocating forms.
+The compiled core evaluates packed channels in two steps that write into a caller's buffers and
+allocate nothing: :func:`sine_table_into` computes the sine and cosine of each distinct term once
+per time (the terms are listed by :func:`plan_sines` when a run starts), and
+:func:`eval_planned_sines_into` combines them into any derivative order.
+:func:`eval_sines_into` and :func:`eval_sines` are the allocating forms.
 """
 
 from __future__ import annotations
@@ -152,38 +153,63 @@ def plan_sines(amp: np.ndarray, freq: np.ndarray, phase: np.ndarray, start: np.n
 
 
 @jit_inline
-def eval_planned_sines_into(amp: np.ndarray, freq: np.ndarray, phase: np.ndarray,
-                            offset: np.ndarray, start: np.ndarray, term: np.ndarray,
-                            source: np.ndarray, t: float, order: int, sines: np.ndarray,
-                            out: np.ndarray) -> None:
-    """Write the ``order``-th derivative of every packed channel at time ``t`` into ``out``.
+def sine_table_into(freq: np.ndarray, phase: np.ndarray, start: np.ndarray, term: np.ndarray,
+                    source: np.ndarray, t: float, sin_out: np.ndarray,
+                    cos_out: np.ndarray) -> None:
+    """Sine and cosine of every distinct term's argument W t + P at time ``t``.
 
     Parameters
     ----------
-    amp, freq, phase : ndarray, shape (C, MAX_TERMS)
-        Packed terms (see :func:`pack_channels`).
-    offset : ndarray, shape (C,)
+    freq, phase : ndarray, shape (C, MAX_TERMS)
     start, term, source : ndarray of int
         Plan of these terms from :func:`plan_sines`.
     t : float
         Time [s].
+    sin_out, cos_out : ndarray, shape (C * MAX_TERMS,)
+        Overwritten at the flat index of each term that computes its sine (see ``source``).
+    """
+    n_terms = freq.shape[1]
+    for c in range(freq.shape[0]):
+        for i in range(start[c], start[c + 1]):
+            k = term[i]
+            if source[i] == c * n_terms + k:
+                arg = freq[c, k] * t + phase[c, k]
+                sin_out[source[i]] = math.sin(arg)
+                cos_out[source[i]] = math.cos(arg)
+
+
+@jit_inline
+def eval_planned_sines_into(amp: np.ndarray, freq: np.ndarray, offset: np.ndarray,
+                            start: np.ndarray, term: np.ndarray, source: np.ndarray, order: int,
+                            sin_tab: np.ndarray, cos_tab: np.ndarray, out: np.ndarray) -> None:
+    """Write the ``order``-th derivative of every packed channel into ``out``.
+
+    The time is the one ``sin_tab`` and ``cos_tab`` were made at (:func:`sine_table_into`);
+    d^n/dt^n sin(W t + P) = W^n times sin, cos, -sin, -cos of the argument for n mod 4 = 0..3.
+
+    Parameters
+    ----------
+    amp, freq : ndarray, shape (C, MAX_TERMS)
+        Packed terms (see :func:`pack_channels`).
+    offset : ndarray, shape (C,)
+    start, term, source : ndarray of int
+        Plan of these terms from :func:`plan_sines`.
     order : int
         Derivative order n >= 0.
-    sines : ndarray, shape (C * MAX_TERMS,)
-        Scratch: the sine of each term that computes one, by flat index.
+    sin_tab, cos_tab : ndarray, shape (C * MAX_TERMS,)
+        From :func:`sine_table_into`.
     out : ndarray, shape (C,)
         Overwritten with the C channel values.
     """
-    n_terms = amp.shape[1]
-    shift = order * (math.pi / 2.0)
+    quadrant = order % 4
+    sign = 1.0 if quadrant < 2 else -1.0
+    use_cos = quadrant % 2 == 1
     for c in range(amp.shape[0]):
         acc = offset[c] if order == 0 else 0.0
         for i in range(start[c], start[c + 1]):
             k = term[i]
-            w = freq[c, k]
-            if source[i] == c * n_terms + k:
-                sines[source[i]] = math.sin(w * t + phase[c, k] + shift)
-            acc += amp[c, k] * w**order * sines[source[i]]
+            base = cos_tab[source[i]] if use_cos else sin_tab[source[i]]
+            acc += amp[c, k] * freq[c, k]**order * (sign * base)
         out[c] = acc
 
 
@@ -192,15 +218,17 @@ def eval_sines_into(amp: np.ndarray, freq: np.ndarray, phase: np.ndarray, offset
                     t: float, order: int, out: np.ndarray) -> None:
     """Write the ``order``-th derivative of every packed channel at time ``t`` into ``out``.
 
-    Same as :func:`eval_planned_sines_into` with a plan made on the spot (this form allocates
-    the plan; the integrator makes it once per run instead).
+    Same as :func:`sine_table_into` and :func:`eval_planned_sines_into` with a plan made on the
+    spot (this form allocates the plan; the integrator makes it once per run instead).
     """
     start = np.empty(amp.shape[0] + 1, dtype=np.int64)
     term = np.empty(amp.size, dtype=np.int64)
     source = np.empty(amp.size, dtype=np.int64)
     plan_sines(amp, freq, phase, start, term, source)
-    sines = np.empty(amp.size)
-    eval_planned_sines_into(amp, freq, phase, offset, start, term, source, t, order, sines, out)
+    sin_tab = np.empty(amp.size)
+    cos_tab = np.empty(amp.size)
+    sine_table_into(freq, phase, start, term, source, t, sin_tab, cos_tab)
+    eval_planned_sines_into(amp, freq, offset, start, term, source, order, sin_tab, cos_tab, out)
 
 
 @jit
