@@ -65,3 +65,24 @@ def test_reproduce_writes_tables_and_figures(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 1000
     header = (tmp_path / "hover_sf.csv").read_text().splitlines()[0]
     assert header.startswith("t [s],x [m]")
+
+
+def test_simulate_out_writes_series_and_figures(tmp_path, capsys):
+    code = main(["simulate", "--experiment", "circle", "--controller", "sf-eso", "--duration",
+                 "2", "--out", str(tmp_path)])
+    assert code == 0
+    rows = (tmp_path / "circle_sf-eso.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 / 0.005 + 1  # header + every grid point from 0 to 2 s
+    assert (tmp_path / "circle_sf-eso_time.png").stat().st_size > 1000
+    assert (tmp_path / "circle_sf-eso_eso.png").stat().st_size > 1000
+
+
+def test_interpretation_table_covers_every_reading_and_the_singular_one():
+    from quadeso.reproduce import format_interpretation_markdown, interpretation_table
+
+    rows = interpretation_table(duration=2.0)
+    assert len(rows) == 3 * 2 * 2 + 1
+    assert all(len(r["cells"]) == 16 for r in rows[:-1])
+    assert "singular" in rows[-1]["message"]
+    text = format_interpretation_markdown(rows)
+    assert text.count("\n") == len(rows) + 1
