@@ -13,9 +13,9 @@ constants are the only place that knows the layouts; :mod:`quadeso.result` names
 The hot path allocates nothing per step: :func:`integrate` creates one workspace record of
 :data:`WORK_DTYPE` (RK4 stages and every intermediate of the right-hand side), and the ``*_into``
 functions (:func:`control_law_into`, :func:`closed_loop_rhs_into`, :func:`store_signals`) write
-into it.  The plain functions (:func:`control_law`, :func:`closed_loop_rhs`,
-:func:`record_signals`) allocate a fresh workspace and call the same ``*_into`` functions, so
-every engine evaluates the same arithmetic.
+into it.  The plain functions (:func:`closed_loop_rhs`, :func:`record_signals`) allocate a
+fresh workspace and call the same ``*_into`` functions, so every engine evaluates the same
+arithmetic.
 """
 
 from __future__ import annotations
@@ -318,24 +318,6 @@ def control_law_into(t: float, z: np.ndarray, sc, work) -> int:
         return status
     linearizing_input_into(x, v_in, model, r3, jac, hess, work["delta"], work["b"], work["u_bar"])
     return status
-
-
-@jit
-def control_law(t: float, z: np.ndarray, sc):
-    """Outer loop, disturbance compensation and inner loop at (t, z) (allocating form).
-
-    Returns
-    -------
-    v : (4,) linearized input applied; u_bar : (4,) plant input; force, torque : (3,) the
-    physical disturbance acting on the plant; dist : (6,) disturbance channels;
-    ref : (4, 5) reference derivatives; status : STATUS_OK or a singularity code.
-    """
-    buffers = new_workspace(sc)
-    status = control_law_into(t, z, sc, buffers[0])
-    force, torque = plant_disturbance(sc, buffers[0])
-    # Copies, made while `buffers` (which owns what the views point to) is still in use.
-    return (buffers[0]["v"].copy(), buffers[0]["u_bar"].copy(), force.copy(), torque.copy(),
-            buffers[0]["dist"].copy(), buffers[0]["ref"].copy(), status)
 
 
 @jit_inline
