@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadeso import closed_loop as cl
-from quadeso.config import RK4_REAL_STABILITY_LIMIT, SimulationConfig
+from quadeso.config import RK4_REAL_STABILITY_LIMIT, SimulationConfig, observer_step_error
 from quadeso.errors import ConfigError
 from quadeso.result import Status, metrics_from_quadrature, status_message, status_of
 from quadeso.states import AXES, N_AXES
@@ -72,10 +72,9 @@ def validate_batch(scenarios: np.ndarray, offset: int = 0) -> None:
     if bad.any():
         i = int(np.argmax(bad))
         j = int(np.argmax(h[i]))
-        raise ConfigError(
-            f"scenario {i + offset}: dt = {scenarios['dt'][i]:g} s is too large for the ESO of "
-            f"axis {AXES[j]} (omega = {omega[i, j]:g} rad/s, omega*dt = {h[i, j]:.4g} >= "
-            f"{RK4_REAL_STABILITY_LIMIT:.4f}, where RK4 is unstable on the observer)")
+        message = observer_step_error(float(scenarios["dt"][i]), float(omega[i, j]),
+                                      f"omega of axis {AXES[j]}")
+        raise ConfigError(f"scenario {i + offset}: {message}")
 
 
 @dataclass(frozen=True)

@@ -65,6 +65,14 @@ RK4_REAL_STABILITY_LIMIT = 2.785293563405282
 """Classical RK4 is stable for h*lambda on the negative real axis down to -2.7853."""
 
 
+def observer_step_error(dt: float, omega: float, name: str) -> str:
+    """Message refusing an RK4 step ``dt`` at which the ESO of bandwidth ``omega`` is unstable."""
+    limit = RK4_REAL_STABILITY_LIMIT
+    return (f"dt = {dt:g} s is too large for the ESO bandwidth {name} = {omega:g} rad/s: "
+            f"omega*dt = {omega * dt:.4g}, and RK4 is unstable on the observer's error dynamics "
+            f"(all poles at -omega) beyond omega*dt = {limit:.4f}; use dt < {limit / omega:.4g} s")
+
+
 def rk4_amplification(h_lambda: np.ndarray) -> np.ndarray:
     """|R(h lambda)| of classical RK4, R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24."""
     z = np.asarray(h_lambda, dtype=complex)
@@ -247,17 +255,12 @@ class SimulationConfig:
 
     def _check_step(self) -> None:
         """Refuse a step at which RK4 is unstable on a linear part of the loop."""
-        limit = RK4_REAL_STABILITY_LIMIT
         if self.uses_eso:
             for j in range(N_AXES):
                 order, omega = self.eso.axis(j)
-                if order and omega * self.dt >= limit:
-                    which = "omega_q" if j < 3 else "omega_psi"
-                    raise ConfigError(
-                        f"dt = {self.dt} s is too large for the ESO bandwidth {which} = {omega} "
-                        f"rad/s: omega*dt = {omega * self.dt:.4g}, and RK4 is unstable on the "
-                        f"observer's error dynamics (all poles at -omega) beyond omega*dt = "
-                        f"{limit:.4f}; use dt < {limit / omega:.4g} s")
+                if order and omega * self.dt >= RK4_REAL_STABILITY_LIMIT:
+                    name = "omega_q" if j < 3 else "omega_psi"
+                    raise ConfigError(observer_step_error(self.dt, omega, name))
         for j, kj in enumerate(self.gains.k):
             poles = closed_loop_poles(kj)
             if np.max(rk4_amplification(poles * self.dt)) >= 1.0:
