@@ -141,9 +141,7 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
     iae_index = cl.Z_QUAD + cl.QUAD_IAE * 4
 
     log("compiling / warming up ...")
-    start = time.perf_counter()
-    cl.integrate(rec, 0, empty_z, empty_sig)
-    warm_s = time.perf_counter() - start
+    cl.integrate(rec, 0, empty_z, empty_sig)  # compile time is not what is measured here
     run_batch(random_phase_batch(cfg, 4))
 
     single: dict[str, float] = {}
@@ -210,7 +208,6 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
                     f"({n_steps} steps)",
         "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(),
                     "python": sys.version.split()[0], "processor": platform.processor()},
-        "first_call_s": warm_s,
         "process_simulate_s": process_s,
         "memory_probe": probe,
         "single_s": single,
