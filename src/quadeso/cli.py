@@ -12,18 +12,13 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from quadeso.config import (
-    DEFAULT_DT,
-    Controller,
-    DisturbanceEntry,
-    EsoInit,
-    EsoSettings,
-    Feedback,
-    InitialCondition,
-)
-from quadeso.disturbances import DISTURBANCE_PRESETS
+from quadeso.blocks.control import CONTROLLERS
+from quadeso.blocks.control.dfl import Feedback
+from quadeso.blocks.estimation import Discretization, EsoInit, EsoSettings
+from quadeso.disturbances import DISTURBANCE_PRESETS, DisturbanceEntry
 from quadeso.errors import QuadesoError
-from quadeso.experiments import DEFAULT_READING, READINGS, Experiment, experiment_config, reading
+from quadeso.experiments import DEFAULT_READING, READINGS, Experiment, experiment_config
+from quadeso.scenario import DEFAULT_DT, Execution, InitialCondition
 from quadeso.simulate import Engine
 
 EXIT_USAGE = 2
@@ -58,20 +53,21 @@ def _number(kind: str):
 COMPILE_NOTICE_AFTER_S = 1.5
 
 
-def _warm_core() -> None:
-    """Load the compiled core, saying so on stderr if that takes long (a first, cold compile)."""
-    import numpy as np
+def _warm_core(scenarios) -> None:
+    """Load the compiled loops the scenarios need, saying so on stderr if that takes long.
 
-    from quadeso import closed_loop as cl
-    from quadeso.experiments import experiment_config
+    A first, cold compile of a loop takes a while; later processes load it from numba's cache.
+    """
+    from quadeso.simulate import simulate
 
     notice = threading.Timer(COMPILE_NOTICE_AFTER_S, lambda: print(
-        "quadeso: compiling the numerical core (first use after installing; about 30 s, "
-        "then cached)...", file=sys.stderr, flush=True))
+        "quadeso: compiling the closed loop (first use of this controller and execution after "
+        "installing; then cached)...", file=sys.stderr, flush=True))
     notice.start()
     try:
-        sc = experiment_config("hover", "sf-eso", duration=0.01, dt=0.005).pack()
-        cl.integrate(sc[()], 1, np.zeros((3, cl.N_Z)), np.zeros((3, cl.N_SIG)))
+        for sc in scenarios:
+            short = sc.with_(duration=sc.dt * sc.steps_per_sample, record_every=1)
+            simulate(short)
     finally:
         notice.cancel()
 
@@ -93,11 +89,25 @@ def _add_reading_options(p: argparse.ArgumentParser) -> None:
                    help="translational ESO bandwidth [rad/s] (default 70)")
     p.add_argument("--initial-thrust", type=_number("any"), default=None,
                    help="zeta(0) [N] (default m g; 0 is the paper's literal, singular value)")
-    p.add_argument("--engine", choices=[e.value for e in Engine], default=Engine.COMPILED.value)
+    p.add_argument("--engine", choices=[e.value for e in Engine], default=Engine.COMPILED.value,
+                   help="integrator: compiled RK4, the same RK4 interpreted, or scipy solve_ivp "
+                        "(default: %(default)s)")
+    p.add_argument("--execution", choices=[e.value for e in Execution],
+                   default=Execution.CONTINUOUS.value,
+                   help="controller and observer inside every RK4 stage, or sampled at "
+                        "--control-rate with zero-order hold (default: %(default)s)")
+    p.add_argument("--control-rate", type=_number("positive"), default=None,
+                   help="control and observer rate [Hz] for --execution sampled")
+    p.add_argument("--measurement-delay", type=int, default=0,
+                   help="samples by which measurements arrive late (sampled; default 0)")
+    p.add_argument("--eso-discretization", choices=[e.value for e in Discretization],
+                   default=Discretization.ZOH.value,
+                   help="sampled ESO: exact zero-order hold or forward Euler "
+                        "(default: %(default)s)")
 
 
 def _overrides(args: argparse.Namespace) -> dict:
-    settings = reading(args.reading or DEFAULT_READING).settings()
+    settings: dict = {"reading": args.reading or DEFAULT_READING}
     for key, enum in (("feedback", Feedback), ("entry", DisturbanceEntry),
                       ("eso_init", EsoInit)):
         value = getattr(args, key)
@@ -106,11 +116,27 @@ def _overrides(args: argparse.Namespace) -> dict:
     settings["dt"] = args.dt
     if args.duration is not None:
         settings["duration"] = args.duration
+    eso = {"discretization": Discretization(args.eso_discretization)}
     if args.omega_q is not None:
-        settings["eso"] = EsoSettings(omega_q=args.omega_q)
+        eso["omega_q"] = args.omega_q
+    settings["eso"] = EsoSettings(**eso)
     if args.initial_thrust is not None:
         settings["initial"] = InitialCondition(thrust=args.initial_thrust)
+    settings["execution"] = Execution(args.execution)
+    if args.control_rate is not None:
+        settings["control_rate"] = args.control_rate
+    if args.measurement_delay:
+        settings["measurement_delay"] = args.measurement_delay
     return settings
+
+
+def _scenario(experiment: str, controller: str, settings: dict):
+    """The scenario of an experiment, with DFL-only options dropped for other controllers."""
+    options = CONTROLLERS[controller].options
+    settings = dict(settings)
+    if "eso" not in options:
+        settings.pop("eso", None)
+    return experiment_config(experiment, controller, **settings)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -125,9 +151,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-csv", action="store_true", help="skip the time-series CSV files")
 
     p = sub.add_parser("simulate", help="one simulation run")
-    p.add_argument("--experiment", choices=[e.value for e in Experiment], default="hover")
-    p.add_argument("--controller", choices=[c.value for c in Controller], default="sf-eso")
-    p.add_argument("--disturbance", choices=list(DISTURBANCE_PRESETS), default="paper")
+    p.add_argument("--experiment", choices=[e.value for e in Experiment], default="hover",
+                   help="the paper's set point (33) or circle (34) (default: %(default)s)")
+    p.add_argument("--controller", choices=list(CONTROLLERS), default="sf-eso",
+                   help="; ".join(f"{c.name}: {c.description}" for c in CONTROLLERS.values())
+                   + " (default: %(default)s)")
+    p.add_argument("--disturbance", choices=list(DISTURBANCE_PRESETS), default="paper",
+                   help="eq. (31) or none (default: %(default)s)")
     _add_reading_options(p)
     p.add_argument("--out", type=Path, default=None, help="write time series and figures here")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
@@ -147,11 +177,13 @@ def build_parser() -> argparse.ArgumentParser:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from quadeso.reproduce import run_paper, write_outputs
 
+    settings = _overrides(args)
+    _warm_core([_scenario(e, c, settings) for e in ("hover",) for c in ("sf", "sf-eso")])
     start = time.perf_counter()
-    rep = run_paper(args.engine, **_overrides(args))
+    rep = run_paper(args.engine, **settings)
     elapsed = time.perf_counter() - start
     print(rep.format_tables())
-    failed = [f"{e.value}/{c.value}: {r.message}" for (e, c), r in rep.runs.items() if not r.ok]
+    failed = [f"{e.value}/{c}: {r.message}" for (e, c), r in rep.runs.items() if not r.ok]
     for line in failed:
         print(f"warning: {line}", file=sys.stderr)
     paths = write_outputs(rep, args.out, figures=not args.no_figures, csv=not args.no_csv)
@@ -164,12 +196,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     overrides = _overrides(args)
     overrides["disturbance"] = DISTURBANCE_PRESETS[args.disturbance]()
-    config = experiment_config(args.experiment, args.controller, **overrides)
+    scenario = _scenario(args.experiment, args.controller, overrides)
+    _warm_core([scenario])
     start = time.perf_counter()
-    result = simulate(config, args.engine)
+    result = simulate(scenario, args.engine)
     elapsed = time.perf_counter() - start
     m = result.metrics
-    print(f"{args.experiment} / {args.controller} / {config.feedback.value} feedback: "
+    print(f"{args.experiment} / {result.label} / {scenario.execution.value}: "
           f"{result.message} ({elapsed:.3f} s, {args.engine})")
     print(f"{'':8s}" + "".join(f"{a:>12s}" for a in m.iae))
     for name in ("iae", "ise", "itae", "rms", "max_abs", "effort"):
@@ -219,8 +252,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        if args.command in ("reproduce", "simulate", "bench"):
-            _warm_core()
         return COMMANDS[args.command](args)
     except QuadesoError as err:
         print(f"quadeso {args.command}: error: {err}", file=sys.stderr)

@@ -94,6 +94,12 @@ def place_chain(poles: Sequence[complex], order: int) -> tuple[float, ...]:
     return tuple(float(v) for v in np.asarray(k).ravel())
 
 
+def rk4_amplification(h_lambda: np.ndarray) -> np.ndarray:
+    """|R(h lambda)| of classical RK4, R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24."""
+    z = np.asarray(h_lambda, dtype=complex)
+    return np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+
+
 def closed_loop_poles(k: Sequence[float]) -> np.ndarray:
     """Eigenvalues of A - B K for the integrator chain of len(k)."""
     a, b = integrator_chain(len(k))

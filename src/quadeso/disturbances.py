@@ -4,10 +4,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 from quadeso.errors import ConfigError
 from quadeso.signals import Channel, ChannelSet, Sine
 from quadeso.states import DISTURBANCE_CHANNELS
+
+
+class DisturbanceEntry(StrEnum):
+    """Where the disturbance enters the loop."""
+
+    FORCE = "force"  #: as the forces T_q of eqs. (1)-(3) (physical)
+    LINEARIZED_INPUT = "linearized-input"
+    """T_q added to the linearized input, q'''' = v_q + T_q: a literal reading of (14) with
+    d_q = T_q (not physical: a force in N taken as a snap in m/s^4)."""
 
 
 def _zero() -> Channel:
@@ -18,7 +28,8 @@ def _zero() -> Channel:
 class Disturbance(ChannelSet):
     """Disturbance forces T_x, T_y, T_z [N] (earth frame, eqs. (1)-(3)) and torques [N m].
 
-    Each channel is a constant plus a sum of sines (:class:`quadeso.signals.Channel`).
+    Each channel is a constant plus a sum of sines (:class:`quadeso.signals.Channel`);
+    ``entry`` says where they act (:class:`DisturbanceEntry`).
     """
 
     tx: Channel = field(default_factory=_zero)
@@ -27,6 +38,22 @@ class Disturbance(ChannelSet):
     tphi: Channel = field(default_factory=_zero)
     ttheta: Channel = field(default_factory=_zero)
     tpsi: Channel = field(default_factory=_zero)
+    entry: DisturbanceEntry = DisturbanceEntry.FORCE
+
+    def __post_init__(self) -> None:
+        for name in ("tx", "ty", "tz", "tphi", "ttheta", "tpsi"):
+            if not isinstance(getattr(self, name), Channel):
+                raise ConfigError(f"disturbance channel '{name}' must be a "
+                                  f"quadeso.signals.Channel, got {getattr(self, name)!r}")
+        try:
+            object.__setattr__(self, "entry", DisturbanceEntry(self.entry))
+        except ValueError:
+            raise ConfigError(f"disturbance entry must be one of "
+                              f"{[e.value for e in DisturbanceEntry]}, got {self.entry!r}"
+                              ) from None
+        if self.entry is DisturbanceEntry.LINEARIZED_INPUT and self.has_roll_pitch_torque:
+            raise ConfigError("entry 'linearized-input' has no channel for roll or pitch torque "
+                              "disturbances; use entry 'force'")
 
     @property
     def channels(self) -> tuple[Channel, ...]:
@@ -72,5 +99,6 @@ DISTURBANCE_PRESETS = {
 }
 """Named disturbances the CLI and scenario files accept."""
 
-__all__ = ["DISTURBANCE_CHANNELS", "DISTURBANCE_PRESETS", "Disturbance", "constant_disturbance",
+__all__ = ["DISTURBANCE_CHANNELS", "DISTURBANCE_PRESETS", "Disturbance", "DisturbanceEntry",
+           "constant_disturbance",
            "no_disturbance", "paper_disturbance"]

@@ -5,15 +5,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
-from quadeso.config import (
-    Controller,
-    DisturbanceEntry,
-    EsoInit,
-    Feedback,
-    SimulationConfig,
-)
+from dataclasses import replace
+
+from quadeso.blocks.control import CONTROLLERS, make_controller
+from quadeso.blocks.control.dfl import Feedback
+from quadeso.blocks.estimation import EsoInit
+from quadeso.disturbances import DisturbanceEntry, paper_disturbance
 from quadeso.errors import ConfigError
 from quadeso.references import circle_reference, hover_reference
+from quadeso.scenario import SCENARIO_FIELDS, Scenario
 
 
 class Experiment(StrEnum):
@@ -41,7 +41,8 @@ PAPER_REDUCTIONS: dict[str, dict[str, float]] = {
 }
 """'Reduction (%)' rows of Tables I and II, as printed."""
 
-CONTROLLER_LABEL = {Controller.SF: "SF", Controller.SF_ESO: "SF-ESO"}
+PAPER_CONTROLLERS = ("sf", "sf-eso")
+"""The two controllers the paper compares, by their registered names."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,7 +64,7 @@ class Reading:
     description: str
 
     def settings(self) -> dict:
-        """Keyword arguments of :class:`SimulationConfig` this reading fixes."""
+        """Keyword arguments of :func:`experiment_config` this reading fixes."""
         return {"feedback": self.feedback, "entry": self.entry, "eso_init": self.eso_init}
 
 
@@ -84,7 +85,7 @@ READINGS: dict[str, Reading] = {r.name: r for r in (
 DEFAULT_READING = "paper"
 
 
-def reading(name: str) -> Reading:
+def reading_of(name: str) -> Reading:
     """Look up a named reading, with a clear error for an unknown name."""
     try:
         return READINGS[name]
@@ -92,16 +93,43 @@ def reading(name: str) -> Reading:
         raise ConfigError(f"unknown reading '{name}'; known: {', '.join(READINGS)}") from None
 
 
-def experiment_config(experiment: Experiment | str, controller: Controller | str,
-                      **overrides) -> SimulationConfig:
-    """Configuration of one of the paper's experiments, with any field overridden."""
+def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", *,
+                      reading: str = DEFAULT_READING, **overrides) -> Scenario:
+    """Scenario of one of the paper's experiments with a registered controller.
+
+    ``reading`` names the preset of the paper's open choices (:data:`READINGS`); it sets the
+    state feedback's source (for the controllers that have one), the disturbance entry and the
+    ESO's initial state.  ``overrides`` are the controller's options (see
+    :data:`quadeso.blocks.control.CONTROLLERS`), ``feedback``, ``entry``, ``eso_init``, or
+    fields of :class:`quadeso.scenario.Scenario`.
+    """
     try:
         experiment = Experiment(experiment)
     except ValueError:
         raise ConfigError(f"experiment must be one of {[e.value for e in Experiment]}, "
                           f"got {experiment!r}") from None
-    ref = hover_reference() if experiment is Experiment.HOVER else circle_reference()
-    settings = {"reference": ref, "controller": controller}
-    settings.update(reading(DEFAULT_READING).settings())
-    settings.update(overrides)
-    return SimulationConfig(**settings)
+    if controller not in CONTROLLERS:
+        raise ConfigError(f"unknown controller {controller!r}; known: {', '.join(CONTROLLERS)}")
+    preset = CONTROLLERS[controller]
+    base = reading_of(reading).settings()
+    if "feedback" not in preset.options:
+        base.pop("feedback")
+    settings = {**base, **overrides}
+    entry = DisturbanceEntry(settings.pop("entry"))
+    eso_init = settings.pop("eso_init")
+    options = {k: settings.pop(k) for k in list(settings) if k in preset.options}
+    unknown = sorted(set(settings) - set(SCENARIO_FIELDS))
+    if unknown:
+        raise ConfigError(f"unknown option {', '.join(map(repr, unknown))} for controller "
+                          f"{controller!r}; its options: {', '.join(preset.options)}; scenario "
+                          f"fields: {', '.join(SCENARIO_FIELDS)}")
+    ctrl, estimator = make_controller(controller, **options)
+    if "estimator" in settings:
+        estimator = settings.pop("estimator")
+    if estimator is not None:
+        estimator = replace(estimator, init=EsoInit(eso_init))
+    settings.setdefault("reference", hover_reference() if experiment is Experiment.HOVER
+                        else circle_reference())
+    disturbance = settings.pop("disturbance", None) or paper_disturbance()
+    settings["disturbance"] = replace(disturbance, entry=entry)
+    return Scenario(controller=ctrl, estimator=estimator, **settings)

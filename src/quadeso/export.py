@@ -8,27 +8,24 @@ from pathlib import Path
 import numpy as np
 
 from quadeso.result import SimulationResult
-from quadeso.states import AXES, DISTURBANCE_CHANNELS, INPUT_NAMES, STATE_UNITS, S
+from quadeso.states import AXES
 
 
 def timeseries_columns(result: SimulationResult) -> tuple[list[str], np.ndarray]:
-    """Column names (with units) and the (n, columns) table of a result's time series."""
-    names = ["t [s]"]
-    cols = [result.t[:, None]]
-    names += [f"{s.name.lower()} [{STATE_UNITS[s]}]" for s in S]
-    cols.append(result.states)
-    names += [f"ref_{a}" for a in AXES]
-    cols.append(result.reference)
-    names += [f"err_{a}" for a in AXES]
+    """Column names (with units) and the (n, columns) table of a result's time series.
+
+    Every recorded signal by its ``block.signal`` name, then the tracking error and, for
+    controllers with a linearized input, the true lumped disturbance.
+    """
+    sig = result.signals
+    names = ["t [s]"] + [f"{n} [{u}]" if u else n for n, u in zip(sig.names, sig.units,
+                                                                   strict=True)]
+    cols = [result.t[:, None], sig.data]
+    names += [f"error.{a}" for a in AXES]
     cols.append(result.error)
-    names += [f"v_{a}" for a in AXES]
-    cols.append(result.v)
-    names += list(INPUT_NAMES)
-    cols.append(result.u_bar)
-    names += [f"dhat_{a}" for a in AXES] + [f"dtrue_{a}" for a in AXES]
-    cols += [result.d_hat, result.d_true]
-    names += list(DISTURBANCE_CHANNELS)
-    cols.append(result.disturbance)
+    if result.scenario.controller.has_linearized_input:
+        names += [f"analysis.d_true_{a}" for a in AXES]
+        cols.append(result.d_true)
     return names, np.hstack(cols)
 
 

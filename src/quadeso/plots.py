@@ -11,25 +11,31 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from quadeso.config import Controller
-from quadeso.experiments import CONTROLLER_LABEL, Experiment
+from quadeso.experiments import Experiment
 from quadeso.result import SimulationResult
 from quadeso.states import AXES, AXIS_UNITS
 
-STYLE = {Controller.SF: {"color": "tab:red", "lw": 1.2},
-         Controller.SF_ESO: {"color": "tab:blue", "lw": 1.2}}
+KNOWN_COLORS = {"SF": "tab:red", "SF-ESO": "tab:blue", "PID": "tab:green"}
+"""Fixed colours of the registered controllers, so figures compare at a glance."""
+CYCLE = ("tab:purple", "tab:brown", "tab:olive", "tab:cyan", "tab:pink", "tab:gray")
+
+
+def style(label: str, index: int) -> dict:
+    """Line style of the controller ``label``, the ``index``-th in its figure."""
+    return {"color": KNOWN_COLORS.get(label, CYCLE[index % len(CYCLE)]), "lw": 1.2}
+
 REF_STYLE = {"color": "k", "ls": "--", "lw": 1.0}
 AXIS_LABEL = {"x": "x", "y": "y", "z": "z", "psi": r"$\psi$"}
 
 
-def time_response(results: Mapping[Controller, SimulationResult], title: str) -> plt.Figure:
+def time_response(results: Mapping[str, SimulationResult], title: str) -> plt.Figure:
     """Fig. 2 style: x, y, z, psi against time for the reference and each controller."""
     fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
     first = next(iter(results.values()))
     for j, (ax, name) in enumerate(zip(axes, AXES, strict=True)):
         ax.plot(first.t, first.reference[:, j], label="reference", **REF_STYLE)
-        for c, r in results.items():
-            ax.plot(r.t, r.outputs[:, j], label=CONTROLLER_LABEL[c], **STYLE[c])
+        for i, (label, r) in enumerate(results.items()):
+            ax.plot(r.t, r.outputs[:, j], label=label, **style(label, i))
         ax.set_ylabel(f"{AXIS_LABEL[name]} [{AXIS_UNITS[j]}]")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="best", ncols=3, fontsize=9)
@@ -39,16 +45,16 @@ def time_response(results: Mapping[Controller, SimulationResult], title: str) ->
     return fig
 
 
-def circle_3d(results: Mapping[Controller, SimulationResult], title: str) -> plt.Figure:
+def circle_3d(results: Mapping[str, SimulationResult], title: str) -> plt.Figure:
     """Fig. 3 style: the 3D path of each controller against the reference circle."""
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     first = next(iter(results.values()))
     ref = first.reference
     ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **REF_STYLE)
-    for c, r in results.items():
+    for i, (label, r) in enumerate(results.items()):
         out = r.outputs
-        ax.plot(out[:, 0], out[:, 1], out[:, 2], label=CONTROLLER_LABEL[c], **STYLE[c])
+        ax.plot(out[:, 0], out[:, 1], out[:, 2], label=label, **style(label, i))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
@@ -97,25 +103,38 @@ def save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
-def paper_figures(runs: Mapping[tuple[Experiment, Controller], SimulationResult],
-                  out: Path) -> list[Path]:
-    """Figures 2 and 3 and the disturbance-estimate figure from the four paper runs."""
-    hover = {c: runs[Experiment.HOVER, c] for c in Controller}
-    circle = {c: runs[Experiment.CIRCLE, c] for c in Controller}
-    return [
-        save(time_response(hover, "Fig. 2: hover, time response"), out / "fig2_hover.png"),
-        save(time_response(circle, "Circle tracking, time response"), out / "circle_time.png"),
-        save(circle_3d(circle, "Fig. 3: 3D position, circle tracking"), out / "fig3_circle.png"),
-        save(disturbance_estimate(hover[Controller.SF_ESO],
-                                  "Hover, SF-ESO: lumped disturbance and its ESO estimate"),
-             out / "eso_disturbance_hover.png"),
-    ]
+def experiment_figures(runs: Mapping[tuple[Experiment, str], SimulationResult],
+                       out: Path) -> list[Path]:
+    """Figures 2 and 3, the circle's time response and the disturbance estimate.
+
+    ``runs`` is keyed by (experiment, controller name) and may hold any controllers; each
+    figure shows every controller that ran.
+    """
+    hover = {r.label: r for (e, _), r in runs.items() if e is Experiment.HOVER}
+    circle = {r.label: r for (e, _), r in runs.items() if e is Experiment.CIRCLE}
+    paths = []
+    if hover:
+        paths.append(save(time_response(hover, "Fig. 2: hover, time response"),
+                          out / "fig2_hover.png"))
+    if circle:
+        paths.append(save(time_response(circle, "Circle tracking, time response"),
+                          out / "circle_time.png"))
+        paths.append(save(circle_3d(circle, "Fig. 3: 3D position, circle tracking"),
+                          out / "fig3_circle.png"))
+    with_eso = [r for r in hover.values() if r.scenario.controller.needs_estimator
+                and r.scenario.controller.has_linearized_input]
+    if with_eso:
+        r = with_eso[0]
+        paths.append(save(disturbance_estimate(
+            r, f"Hover, {r.label}: lumped disturbance and its ESO estimate"),
+            out / "eso_disturbance_hover.png"))
+    return paths
 
 
 def single_run_figures(result: SimulationResult, out: Path, stem: str) -> list[Path]:
     """Time response (and the disturbance estimate if an ESO ran) of one run."""
-    c = result.config.controller
-    paths = [save(time_response({c: result}, stem), out / f"{stem}_time.png")]
-    if result.config.uses_eso:
+    paths = [save(time_response({result.label: result}, stem), out / f"{stem}_time.png")]
+    ctrl = result.scenario.controller
+    if ctrl.needs_estimator and ctrl.has_linearized_input:
         paths.append(save(disturbance_estimate(result, stem), out / f"{stem}_eso.png"))
     return paths

@@ -3,19 +3,22 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from quadeso.config import Controller, DisturbanceEntry, EsoInit, Feedback, InitialCondition
+from quadeso.blocks.control.dfl import Feedback
+from quadeso.blocks.estimation import EsoInit
+from quadeso.disturbances import DisturbanceEntry
 from quadeso.experiments import (
-    CONTROLLER_LABEL,
+    PAPER_CONTROLLERS,
     PAPER_REDUCTIONS,
     PAPER_TABLES,
     Experiment,
     experiment_config,
 )
 from quadeso.result import SimulationResult
+from quadeso.scenario import InitialCondition
 from quadeso.simulate import Engine, simulate
 from quadeso.states import AXES
 
@@ -24,42 +27,56 @@ TABLE_NAMES = {Experiment.HOVER: "Table I (hover)", Experiment.CIRCLE: "Table II
 
 @dataclass(frozen=True)
 class Reproduction:
-    """The four runs of the paper and their tables."""
+    """Runs of the paper's experiments, keyed by (experiment, controller name)."""
 
-    runs: dict[tuple[Experiment, Controller], SimulationResult]
+    runs: dict[tuple[Experiment, str], SimulationResult]
+
+    @property
+    def controllers(self) -> list[str]:
+        """Controller names that ran, in order."""
+        return list(dict.fromkeys(c for _, c in self.runs))
+
+    def labels(self) -> list[str]:
+        """Labels of the controllers that ran ("SF", "SF-ESO", "PID", ...)."""
+        return list(dict.fromkeys(r.label for r in self.runs.values()))
 
     def iae(self) -> dict[str, dict[str, dict[str, float]]]:
-        """IAE in the layout of ``tables.json``: {experiment: {"SF"|"SF-ESO": {axis: value}}}."""
-        return {e.value: {CONTROLLER_LABEL[c]: dict(self.runs[e, c].metrics.iae)
-                          for c in Controller} for e in Experiment}
+        """IAE in the layout of ``tables.json``: {experiment: {label: {axis: value}}}."""
+        return {e.value: {r.label: dict(r.metrics.iae) for (ee, _), r in self.runs.items()
+                          if ee is e} for e in Experiment}
 
     def reductions(self) -> dict[str, dict[str, float]]:
-        """Reduction (%) of IAE from SF to SF-ESO per experiment and axis."""
+        """Reduction (%) of IAE from SF to SF-ESO per experiment and axis (if both ran)."""
         iae = self.iae()
         return {e: {a: 100.0 * (1.0 - iae[e]["SF-ESO"][a] / iae[e]["SF"][a]) for a in AXES}
-                for e in iae}
+                for e in iae if "SF" in iae[e] and "SF-ESO" in iae[e]}
 
     def relative_differences(self) -> dict[str, dict[str, dict[str, float]]]:
-        """(quadeso - paper) / paper for every cell."""
+        """(quadeso - paper) / paper for every cell the paper has."""
         iae = self.iae()
         return {e: {c: {a: iae[e][c][a] / PAPER_TABLES[e][c][a] - 1.0 for a in AXES}
-                    for c in iae[e]} for e in iae}
+                    for c in iae[e] if c in PAPER_TABLES[e]} for e in iae}
 
     def tables_json(self) -> dict:
-        """Content of ``tables.json``: the required IAE layout plus context keys."""
+        """Content of ``tables.json``: the IAE layout plus context keys."""
         out: dict = self.iae()
         out["paper"] = PAPER_TABLES
         out["relative_difference"] = self.relative_differences()
         out["reduction_percent"] = self.reductions()
         out["paper_reduction_percent"] = PAPER_REDUCTIONS
         any_run = next(iter(self.runs.values()))
-        cfg = any_run.config
-        out["settings"] = {"feedback": cfg.feedback.value, "entry": cfg.entry.value,
-                           "eso_init": cfg.eso_init.value, "dt": cfg.dt,
-                           "duration": cfg.duration, "engine": any_run.engine,
-                           "omega_q": cfg.eso.omega_q}
-        out["status"] = {f"{e.value}/{CONTROLLER_LABEL[c]}": r.message
-                         for (e, c), r in self.runs.items()}
+        sc = any_run.scenario
+        out["settings"] = {"dt": sc.dt, "duration": sc.duration, "engine": any_run.engine,
+                           "execution": sc.execution.value,
+                           "entry": sc.disturbance.entry.value}
+        for r in self.runs.values():
+            ctrl = r.scenario.controller
+            if hasattr(ctrl, "feedback"):
+                out["settings"]["feedback"] = ctrl.feedback.value
+            if r.scenario.estimator is not None:
+                out["settings"]["eso_init"] = r.scenario.estimator.init.value
+                out["settings"]["omega_q"] = r.scenario.estimator.omega_q
+        out["status"] = {f"{e.value}/{r.label}": r.message for (e, _), r in self.runs.items()}
         return out
 
     def format_tables(self) -> str:
@@ -69,21 +86,30 @@ class Reproduction:
         for e in Experiment:
             lines.append(f"{TABLE_NAMES[e]}: IAE, paper / quadeso / difference")
             lines.append(f"{'':14s}" + "".join(f"{a:>28s}" for a in AXES))
-            for c in ("SF", "SF-ESO"):
-                cells = [f"{PAPER_TABLES[e.value][c][a]:8.4f} {iae[e.value][c][a]:8.4f} "
-                         f"{100 * rel[e.value][c][a]:+8.1f}%" for a in AXES]
+            for c in iae[e.value]:
+                paper = PAPER_TABLES[e.value].get(c)
+                cells = []
+                for a in AXES:
+                    mine = iae[e.value][c][a]
+                    if paper is None:
+                        cells.append(f"{'-':>8s} {mine:8.4f} {'':>9s}")
+                    else:
+                        cells.append(f"{paper[a]:8.4f} {mine:8.4f} "
+                                     f"{100 * rel[e.value][c][a]:+8.1f}%")
                 lines.append(f"{c:14s}" + "".join(f"{s:>28s}" for s in cells))
-            cells = [f"{PAPER_REDUCTIONS[e.value][a]:7.2f}% {red[e.value][a]:7.2f}%"
-                     for a in AXES]
-            lines.append(f"{'Reduction':14s}" + "".join(f"{s:>28s}" for s in cells))
+            if e.value in red:
+                cells = [f"{PAPER_REDUCTIONS[e.value][a]:7.2f}% {red[e.value][a]:7.2f}%"
+                         for a in AXES]
+                lines.append(f"{'Reduction':14s}" + "".join(f"{s:>28s}" for s in cells))
             lines.append("")
         return "\n".join(lines)
 
 
-def run_paper(engine: Engine | str = Engine.COMPILED, **overrides) -> Reproduction:
-    """Run both experiments with SF and SF-ESO; ``overrides`` go to every configuration."""
+def run_paper(engine: Engine | str = Engine.COMPILED,
+              controllers: Sequence[str] = PAPER_CONTROLLERS, **overrides) -> Reproduction:
+    """Run both experiments with each controller; ``overrides`` go to every scenario."""
     runs = {}
-    for e, c in itertools.product(Experiment, Controller):
+    for e, c in itertools.product(Experiment, controllers):
         runs[e, c] = simulate(experiment_config(e, c, **overrides), engine)
     return Reproduction(runs)
 
@@ -135,9 +161,9 @@ def write_outputs(rep: Reproduction, out: Path, figures: bool = True,
     paths = [write_json(rep.tables_json(), out / "tables.json")]
     if csv:
         for (e, c), r in rep.runs.items():
-            paths.append(write_timeseries_csv(r, out / f"{e.value}_{c.value}.csv"))
+            paths.append(write_timeseries_csv(r, out / f"{e.value}_{c}.csv"))
     if figures:
         from quadeso import plots
 
-        paths += plots.paper_figures(rep.runs, out)
+        paths += plots.experiment_figures(rep.runs, out)
     return paths

@@ -1,63 +1,108 @@
-"""Result of a simulation: time series with names, the integrated metrics, and a status."""
+"""Result of a simulation: named time series, the integrated metrics, and a status.
+
+Columns are named ``block.signal`` after the blocks' own metadata (for example
+``plant.x``, ``control.zeta``, ``estimation.d_hat_z``), each with its unit.  Metrics, tables,
+figures and files read results only.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from enum import StrEnum
+import functools
+from dataclasses import dataclass, field
+from types import ModuleType
 
 import numpy as np
 
-from quadeso import closed_loop as cl
-from quadeso import dynamics as dyn
-from quadeso.config import SimulationConfig
-from quadeso.states import AXES, N_AXES, N_STATES, OUTPUT_STATE, RELATIVE_DEGREE
+from quadeso.blocks import disturbance, estimation, plant, reference
+from quadeso.blocks.metrics import metric_values
+from quadeso.scenario import Scenario
+from quadeso.signal_names import SignalInfo
+from quadeso.status import Status, status_message, status_of
+from quadeso.states import AXES
+
+__all__ = ["Metrics", "SignalTable", "SimulationResult", "Status", "status_message",
+           "status_of"]
 
 
-class Status(StrEnum):
-    """How a run ended."""
+@dataclass(frozen=True)
+class SignalTable:
+    """Named columns of equal length: ``table["plant.x"]`` is one (n,) series.
 
-    OK = "ok"
-    SINGULAR_THRUST = "singular-thrust"
-    SINGULAR_ROLL = "singular-roll"
-    DIVERGED = "diverged"
-    NONFINITE = "non-finite"
+    Attributes
+    ----------
+    names : tuple of str
+        ``block.signal`` names.
+    units : tuple of str
+    data : ndarray (n, len(names))
+    """
 
-    @property
-    def ok(self) -> bool:
-        """True when the run reached its final time."""
-        return self is Status.OK
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    data: np.ndarray
+    _index: dict[str, int] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_index", {n: i for i, n in enumerate(self.names)})
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.data[:, self._index[name]]
+        except KeyError:
+            raise KeyError(f"no signal {name!r}; known: {', '.join(self.names)}") from None
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._index
+
+    def columns(self, names: list[str] | tuple[str, ...]) -> np.ndarray:
+        """The named columns side by side, (n, len(names))."""
+        return self.data[:, [self._index[n] for n in names]]
+
+    def block(self, prefix: str) -> tuple[list[str], np.ndarray]:
+        """(names, (n, k) data) of every column whose name starts with ``prefix + '.'``."""
+        names = [n for n in self.names if n.startswith(prefix + ".")]
+        return names, self.columns(names)
+
+    def unit(self, name: str) -> str:
+        """Unit of one column."""
+        return self.units[self._index[name]]
 
 
-_STATUS_OF_CODE = {
-    dyn.STATUS_OK: Status.OK,
-    dyn.STATUS_SINGULAR_THRUST: Status.SINGULAR_THRUST,
-    dyn.STATUS_SINGULAR_ROLL: Status.SINGULAR_ROLL,
-    dyn.STATUS_DIVERGED: Status.DIVERGED,
-    dyn.STATUS_NONFINITE: Status.NONFINITE,
-}
+def signal_layout(kernel: ModuleType, control_module: ModuleType) -> list[tuple[str, str, str,
+                                                                               int]]:
+    """(name, unit, source, column) of every recorded column; source is "z", "s" or "sig"."""
+    out: list[tuple[str, str, str, int]] = []
 
-_REASON = {
-    Status.SINGULAR_THRUST: ("the decoupling matrix Delta is singular: thrust zeta is "
-                             "(numerically) zero, so the inner loop (10) cannot be inverted"),
-    Status.SINGULAR_ROLL: ("the decoupling matrix Delta is singular: roll phi reached +-pi/2 "
-                           "(det Delta = zeta^2 cos(phi) / (m^3 Ix Iy Iz))"),
-    Status.DIVERGED: (f"the closed loop diverged: a position exceeded {cl.POSITION_LIMIT:g} m or "
-                      f"an attitude rate {cl.RATE_LIMIT:g} rad/s"),
-    Status.NONFINITE: "the closed loop diverged: the state became inf or NaN",
-}
+    def add(prefix: str, infos: tuple[SignalInfo, ...], source: str, start: int) -> None:
+        for i, info in enumerate(infos):
+            out.append((f"{prefix}.{info.name}", info.unit, source, start + i))
+
+    add("plant", plant.STATE, "z", 0)
+    ctrl_source = "s" if kernel.SAMPLED else "z"
+    add("control", control_module.STATE, ctrl_source, kernel.OC)
+    add("estimation", estimation.STATE, ctrl_source, kernel.OE)
+    add("actuation", plant.INPUT, "sig", kernel.SIG_U)
+    add("control", tuple(SignalInfo(f"cmd_{i.name}", i.unit, f"commanded {i.description}")
+                         for i in plant.INPUT), "sig", kernel.SIG_CMD)
+    add("control", tuple(SignalInfo(f"v_{a}", u, "per-axis command v")
+                         for a, u in zip(AXES, control_module.V_UNITS, strict=True)),
+        "sig", kernel.SIG_V)
+    add("control", control_module.AUX, "sig", kernel.SIG_AUX)
+    add("estimation", tuple(SignalInfo(f"d_hat_{a}", "", "lumped-disturbance estimate")
+                            for a in AXES), "sig", kernel.SIG_DHAT)
+    add("disturbance", disturbance.OUTPUT, "sig", kernel.SIG_FORCE)
+    add("reference", reference.OUTPUT, "sig", kernel.SIG_REF)
+    return out
 
 
-def status_of(code: int) -> Status:
-    """The :class:`Status` of a status code of the numerical core."""
-    return _STATUS_OF_CODE[int(code)]
-
-
-def status_message(status: Status, t_stop: float, dt: float | None) -> str:
-    """Human-readable explanation of how a run ended."""
-    if status.ok:
-        return f"completed at t = {t_stop:.6g} s"
-    during = "" if dt is None else f" (in the step from t = {t_stop:.6g} s to {t_stop + dt:.6g} s)"
-    return f"stopped at t = {t_stop:.6g} s{during}: {_REASON[status]}"
+def signal_table(kernel: ModuleType, control_module: ModuleType, z: np.ndarray, s: np.ndarray,
+                 sig: np.ndarray) -> SignalTable:
+    """The named table of recorded z, s and signal rows."""
+    layout = signal_layout(kernel, control_module)
+    sources = {"z": z, "s": s, "sig": sig}
+    data = np.empty((z.shape[0], len(layout)))
+    for c, (_, _, source, col) in enumerate(layout):
+        data[:, c] = sources[source][:, col]
+    return SignalTable(tuple(n for n, *_ in layout), tuple(u for _, u, *_ in layout), data)
 
 
 @dataclass(frozen=True)
@@ -69,11 +114,12 @@ class Metrics:
     iae, ise, itae : dict
         Integral of |e|, e^2 and t |e| with e = R - output (eq. (32) for IAE).
     rms : dict
-        sqrt(ISE / t_stop).
+        sqrt(ISE / t_stop) (NaN when t_stop = 0).
     max_abs : dict
-        Largest |e| on the time grid.
+        Largest |e| on the grid of integration steps.
     effort : dict
-        Integral of v_j^2, the energy of the outer loop's linearized input.
+        Integral of v_j^2, the controller's per-axis command (the linearized input for
+        feedback linearization).
     """
 
     iae: dict[str, float]
@@ -83,21 +129,23 @@ class Metrics:
     max_abs: dict[str, float]
     effort: dict[str, float]
 
+    NAMES = ("iae", "ise", "itae", "rms", "max_abs", "effort")
+
     def as_dict(self) -> dict[str, dict[str, float]]:
         """Plain nested dict, for JSON."""
-        return {k: dict(getattr(self, k)) for k in
-                ("iae", "ise", "itae", "rms", "max_abs", "effort")}
+        return {k: dict(getattr(self, k)) for k in self.NAMES}
 
 
-def metrics_from_quadrature(z_end: np.ndarray, max_abs: np.ndarray, t_stop: float) -> Metrics:
-    """Metrics from the integrated quadrature states of z and the grid maximum of |e|."""
-    def q(kind: int) -> dict[str, float]:
-        return {a: float(z_end[cl.Z_QUAD + kind * N_AXES + j]) for j, a in enumerate(AXES)}
-    ise = q(cl.QUAD_ISE)
+def metrics_from_quadrature(q: np.ndarray, max_abs: np.ndarray, t_stop: float) -> Metrics:
+    """Metrics from the 16 quadrature states and the grid maximum of |e|."""
+    values = metric_values(q)
+
+    def named(a: np.ndarray) -> dict[str, float]:
+        return {ax: float(a[j]) for j, ax in enumerate(AXES)}
+    ise = named(values["ise"])
     rms = {a: float(np.sqrt(v / t_stop)) if t_stop > 0 else float("nan") for a, v in ise.items()}
-    return Metrics(iae=q(cl.QUAD_IAE), ise=ise, itae=q(cl.QUAD_ITAE), rms=rms,
-                   max_abs={a: float(max_abs[j]) for j, a in enumerate(AXES)},
-                   effort=q(cl.QUAD_EFFORT))
+    return Metrics(iae=named(values["iae"]), ise=ise, itae=named(values["itae"]), rms=rms,
+                   max_abs=named(max_abs), effort=named(values["effort"]))
 
 
 @dataclass(frozen=True)
@@ -106,14 +154,12 @@ class SimulationResult:
 
     Attributes
     ----------
-    config : SimulationConfig
+    scenario : Scenario
     engine : str
     t : ndarray (n,)
         Stored times [s].
-    z : ndarray (n, N_Z)
-        Closed-loop state at those times (use the named properties below).
-    signals : ndarray (n, N_SIG)
-        Signals at those times (use the named properties below).
+    signals : SignalTable
+        Every recorded state and signal by name.
     metrics : Metrics
     status : Status
     t_stop : float
@@ -121,11 +167,10 @@ class SimulationResult:
     message : str
     """
 
-    config: SimulationConfig
+    scenario: Scenario
     engine: str
     t: np.ndarray
-    z: np.ndarray
-    signals: np.ndarray
+    signals: SignalTable
     metrics: Metrics
     status: Status
     t_stop: float
@@ -137,19 +182,24 @@ class SimulationResult:
         return self.status.ok
 
     @property
+    def label(self) -> str:
+        """Name of the controller that ran."""
+        return self.scenario.label
+
+    @property
     def states(self) -> np.ndarray:
-        """Plant states (n, 14), columns indexed by :class:`quadeso.states.S`."""
-        return self.z[:, cl.Z_PLANT:cl.Z_PLANT + N_STATES]
+        """Plant states (n, 12), columns indexed by :class:`quadeso.blocks.plant.X`."""
+        return self.signals.block("plant")[1]
 
     @property
     def outputs(self) -> np.ndarray:
         """Outputs [x, y, z, psi] (n, 4)."""
-        return self.states[:, list(OUTPUT_STATE)]
+        return self.signals.columns(["plant.x", "plant.y", "plant.z", "plant.psi"])
 
     @property
     def reference(self) -> np.ndarray:
         """Reference [R_x, R_y, R_z, R_psi] (n, 4)."""
-        return self.signals[:, cl.SIG_REF:cl.SIG_REF + N_AXES]
+        return self.signals.block("reference")[1]
 
     @property
     def error(self) -> np.ndarray:
@@ -158,35 +208,48 @@ class SimulationResult:
 
     @property
     def v(self) -> np.ndarray:
-        """Linearized input applied (n, 4) [m/s^4, m/s^4, m/s^4, rad/s^2]."""
-        return self.signals[:, cl.SIG_V:cl.SIG_V + N_AXES]
+        """Per-axis command v of the controller (n, 4) (linearized input for SF / SF-ESO)."""
+        return self.signals.columns([f"control.v_{a}" for a in AXES])
 
     @property
-    def u_bar(self) -> np.ndarray:
-        """Plant input (n, 4): [zeta'' N/s^2, tau_phi, tau_theta, tau_psi N m]."""
-        return self.signals[:, cl.SIG_UBAR:cl.SIG_UBAR + 4]
+    def u(self) -> np.ndarray:
+        """Applied thrust [N] and torques [N m] (n, 4)."""
+        return self.signals.block("actuation")[1]
 
     @property
     def d_hat(self) -> np.ndarray:
         """ESO estimate of the lumped disturbance (n, 4); zero on axes without an ESO."""
-        return self.signals[:, cl.SIG_DHAT:cl.SIG_DHAT + N_AXES]
-
-    @property
-    def d_true(self) -> np.ndarray:
-        """True lumped disturbance d of (14): highest output derivative minus v (n, 4)."""
-        return self.signals[:, cl.SIG_DTRUE:cl.SIG_DTRUE + N_AXES]
+        return self.signals.columns([f"estimation.d_hat_{a}" for a in AXES])
 
     @property
     def disturbance(self) -> np.ndarray:
-        """External disturbance channels (n, 6) [N, N, N, N m, N m, N m]."""
-        return self.signals[:, cl.SIG_DIST:cl.SIG_DIST + 6]
+        """Force [N] and torque [N m] on the plant (n, 6)."""
+        return self.signals.columns([f"disturbance.{i.name}" for i in disturbance.OUTPUT[:6]])
+
+    @functools.cached_property
+    def d_true(self) -> np.ndarray:
+        """True lumped disturbance d of (14): highest output derivative minus v (n, 4).
+
+        Computed from the recorded series (see :mod:`quadeso.analysis`); all NaN for a
+        controller without a linearized input.
+        """
+        from quadeso.analysis import lumped_disturbance
+
+        n = len(self.t)
+        if not self.scenario.controller.has_linearized_input:
+            return np.full((n, 4), np.nan)
+        sig = self.signals
+        dist = self.disturbance
+        return lumped_disturbance(self.scenario, self.t, self.states, sig["control.zeta"],
+                                  sig["control.xi"], sig["control.u1_ddot"], self.u,
+                                  dist[:, :3], dist[:, 3:], self.v)
 
     def eso_states(self, axis: int) -> np.ndarray:
         """ESO state of one axis (n, order): estimates of [q, q', ..., d, d', ...]."""
-        order = self.config.eso.axis(axis)[0] if self.config.uses_eso else 0
-        base = cl.Z_ESO + axis * cl.MAX_ESO_ORDER
-        return self.z[:, base:base + order]
+        order = self.scenario.estimator.axis(axis)[0] if self.scenario.estimator else 0
+        a = AXES[axis]
+        return self.signals.columns([f"estimation.{a}_{i}" for i in range(order)])
 
     def eso_output_estimates(self, axis: int) -> np.ndarray:
         """ESO estimates of the axis's output and its derivatives (n, relative degree)."""
-        return self.eso_states(axis)[:, :RELATIVE_DEGREE[axis]]
+        return self.eso_states(axis)[:, :estimation.RELATIVE_DEGREE[axis]]

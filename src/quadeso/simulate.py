@@ -1,28 +1,23 @@
-"""Run one configured simulation on one of three engines that share the same equations."""
+"""Run one scenario on one of three engines that share the same compiled equations."""
 
 from __future__ import annotations
 
+import importlib
 from enum import StrEnum
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
-from quadeso import closed_loop as cl
-from quadeso.config import SimulationConfig
-from quadeso.dynamics import STATUS_OK
+from quadeso import status as st
+from quadeso.compose import composition, pack
 from quadeso.errors import ConfigError
-from quadeso.result import (
-    SimulationResult,
-    Status,
-    metrics_from_quadrature,
-    status_message,
-    status_of,
-)
-from quadeso.states import N_AXES, OUTPUT_STATE
+from quadeso.kernel.build import kernel_for
+from quadeso.result import SimulationResult, metrics_from_quadrature, signal_table
+from quadeso.scenario import Scenario
+from quadeso.status import Status, status_message, status_of
 
 
 class Engine(StrEnum):
-    """How the closed loop of :mod:`quadeso.closed_loop` is integrated."""
+    """How the composed loop is integrated."""
 
     COMPILED = "compiled"  #: fixed-step RK4, compiled with numba
     REFERENCE = "reference"  #: the same RK4 driver run as interpreted Python
@@ -34,38 +29,51 @@ DEFAULT_IVP_RTOL = 1e-10
 DEFAULT_IVP_ATOL = 1e-10
 
 
-def simulate(config: SimulationConfig, engine: Engine | str = Engine.COMPILED, *,
+def simulate(scenario: Scenario, engine: Engine | str = Engine.COMPILED, *,
              ivp_method: str = DEFAULT_IVP_METHOD, rtol: float = DEFAULT_IVP_RTOL,
              atol: float = DEFAULT_IVP_ATOL) -> SimulationResult:
-    """Simulate ``config`` and return its :class:`SimulationResult`.
+    """Simulate ``scenario`` and return its :class:`SimulationResult`.
 
-    The fixed-step engines store every ``config.record_every``-th RK4 grid point; solve_ivp
+    The fixed-step engines store every ``scenario.record_every``-th RK4 grid point; solve_ivp
     chooses its own steps and is sampled on the same grid.  A singular or diverging run stops
     early: ``status`` and ``message`` say when and why, and everything up to then is kept.
     """
+    if not isinstance(scenario, Scenario):
+        raise ConfigError(f"simulate needs a quadeso Scenario, got {type(scenario).__name__}")
     try:
         engine = Engine(engine)
     except ValueError:
         raise ConfigError(f"engine must be one of {[e.value for e in Engine]}, "
                           f"got {engine!r}") from None
-    sc = config.pack()
+    if engine is Engine.SOLVE_IVP and scenario.sampled:
+        raise ConfigError("the solve_ivp engine integrates continuous execution only; use "
+                          "engine 'compiled' or 'reference' for sampled execution")
+    kernel = kernel_for(composition(scenario))
+    packed = pack(scenario, kernel)
     if engine is Engine.SOLVE_IVP:
-        return _simulate_ivp(config, sc, ivp_method, rtol, atol)
-    stride = config.record_every
-    n_rec = config.n_steps // stride + 1
-    rec_z = np.zeros((n_rec, cl.N_Z))
-    rec_sig = np.zeros((n_rec, cl.N_SIG))
-    # With NUMBA_DISABLE_JIT=1 the core functions are plain functions without .py_func.
-    run = cl.integrate if engine is Engine.COMPILED else getattr(cl.integrate, "py_func",
-                                                                 cl.integrate)
-    code, steps, n_stored, z_end, max_err = run(sc[()], stride, rec_z, rec_sig)
+        return _simulate_ivp(scenario, kernel, packed, ivp_method, rtol, atol)
+    stride = scenario.record_every
+    n_rec = scenario.n_steps // stride + 1
+    rec_z = np.zeros((n_rec, kernel.NZ))
+    rec_s = np.zeros((n_rec, kernel.NS))
+    rec_sig = np.zeros((n_rec, kernel.N_SIG))
+    # With NUMBA_DISABLE_JIT=1 the kernel's functions are plain functions without .py_func.
+    run = kernel.integrate if engine is Engine.COMPILED else getattr(
+        kernel.integrate, "py_func", kernel.integrate)
+    code, steps, n_stored, z_end, _, max_err = run(
+        *packed.args(), packed.z0, packed.s0, scenario.dt, scenario.n_steps,
+        scenario.steps_per_sample, scenario.measurement_delay, stride, rec_z, rec_s, rec_sig)
     status = status_of(code)
-    t_stop = steps * config.dt
-    t = np.arange(n_stored) * (stride * config.dt)
+    t_stop = steps * scenario.dt
+    t = np.arange(n_stored) * (stride * scenario.dt)
+    control = importlib.import_module(scenario.controller.MODULE)
+    table = signal_table(kernel, control, rec_z[:n_stored], rec_s[:n_stored],
+                         rec_sig[:n_stored])
+    q = z_end[kernel.OQ:kernel.OQ + kernel.NQ]
     return SimulationResult(
-        config=config, engine=engine.value, t=t, z=rec_z[:n_stored], signals=rec_sig[:n_stored],
-        metrics=metrics_from_quadrature(z_end, max_err, t_stop), status=status, t_stop=t_stop,
-        message=status_message(status, t_stop, None if status.ok else config.dt))
+        scenario=scenario, engine=engine.value, t=t, signals=table,
+        metrics=metrics_from_quadrature(q, max_err, t_stop), status=status, t_stop=t_stop,
+        message=status_message(status, t_stop, None if status.ok else scenario.dt))
 
 
 class _Stop(Exception):
@@ -74,53 +82,65 @@ class _Stop(Exception):
         self.code, self.t = code, t
 
 
-def _simulate_ivp(config: SimulationConfig, sc: np.ndarray, method: str, rtol: float,
+def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
                   atol: float) -> SimulationResult:
-    rec = sc[()]
+    from scipy.integrate import solve_ivp
+
+    args = packed.args()
 
     def fun(t: float, z: np.ndarray) -> np.ndarray:
-        dz, code = cl.closed_loop_rhs(t, z, rec)
-        if code != STATUS_OK:
+        dz, code = kernel.rhs(t, z, *args)
+        if code != st.OK:
             raise _Stop(code, t)
         return dz
 
-    t_grid = np.arange(config.n_steps // config.record_every + 1) * (
-        config.record_every * config.dt)
-    t_grid[-1] = min(t_grid[-1], config.duration)
-    z0 = cl.initial_z(rec)
-    status, t_stop = Status.OK, config.duration
+    # Evaluated on every RK4 grid point, so that max |e| is taken on the same grid as there.
+    grid = np.arange(scenario.n_steps + 1) * scenario.dt
+    grid[-1] = min(grid[-1], scenario.duration)
+    z0 = packed.z0
+    status, t_stop = Status.OK, scenario.duration
     try:
-        sol = solve_ivp(fun, (0.0, config.duration), z0, method=method, t_eval=t_grid,
-                        rtol=rtol, atol=atol, dense_output=False)
+        sol = solve_ivp(fun, (0.0, scenario.duration), z0, method=method, t_eval=grid,
+                        rtol=rtol, atol=atol)
         if not sol.success:
             status, t_stop = Status.NONFINITE, float(sol.t[-1]) if sol.t.size else 0.0
-        z = sol.y.T
-        t = sol.t
+        z, t = sol.y.T, sol.t
     except _Stop as stop:
         status, t_stop = status_of(stop.code), stop.t
-        # Integrate again up to the stop to keep what was reached.
-        keep = t_grid[t_grid < stop.t]
+        keep = grid[grid < stop.t]
         if keep.size >= 2:
             sol = solve_ivp(fun, (0.0, keep[-1]), z0, method=method, t_eval=keep, rtol=rtol,
                             atol=atol)
             z, t = sol.y.T, sol.t
         else:
             z, t = z0[None, :], np.zeros(1)
-    bad = ~np.all(np.isfinite(z), axis=1) | np.array([cl.divergence(zi) != STATUS_OK for zi in z])
+    bad = np.array([not np.all(np.isfinite(zi)) or kernel.P.divergence(zi[:kernel.NP]) != st.OK
+                    for zi in z], dtype=bool)
     if bad.any():
         first = int(np.argmax(bad))
         status, t_stop = Status.DIVERGED, float(t[first])
         z, t = z[:first], t[:first]
-    sig = np.zeros((len(t), cl.N_SIG))
+    sig = np.zeros((len(t), kernel.N_SIG))
+    empty = np.zeros(0)
     for i in range(len(t)):
-        cl.record_signals(float(t[i]), z[i], rec, sig[i])
-    outputs = z[:, [cl.Z_PLANT + i for i in OUTPUT_STATE]]
-    err = np.abs(sig[:, cl.SIG_REF:cl.SIG_REF + N_AXES] - outputs) if len(t) else (
-        np.zeros((1, N_AXES)))
-    z_end = z[-1] if len(t) else z0
+        kernel.signals_at(float(t[i]), z[i], empty, *args, sig[i])
+    if len(t):
+        ref = sig[:, kernel.SIG_REF:kernel.SIG_REF + 4]
+        x = z[:, :kernel.NP]
+        outputs = np.stack([x[:, i] for i in kernel.P.OUTPUT_INDEX], axis=1)
+        max_err = np.abs(ref - outputs).max(axis=0)
+        z_end = z[-1]
+    else:
+        max_err, z_end = np.zeros(4), z0
     if status.ok:
         t_stop = float(t[-1])
+    stride = scenario.record_every
+    keep_rows = slice(0, len(t), stride)
+    control = importlib.import_module(scenario.controller.MODULE)
+    table = signal_table(kernel, control, z[keep_rows], np.zeros((len(t[keep_rows]), 0)),
+                         sig[keep_rows])
     return SimulationResult(
-        config=config, engine=Engine.SOLVE_IVP.value, t=t, z=z, signals=sig,
-        metrics=metrics_from_quadrature(z_end, err.max(axis=0), t_stop if len(t) else 0.0),
+        scenario=scenario, engine=Engine.SOLVE_IVP.value, t=t[keep_rows], signals=table,
+        metrics=metrics_from_quadrature(z_end[kernel.OQ:kernel.OQ + kernel.NQ], max_err,
+                                        t_stop if len(t) else 0.0),
         status=status, t_stop=t_stop, message=status_message(status, t_stop, None))

@@ -1,0 +1,27 @@
+"""The blocks of the closed loop, one module per concern.
+
+Every block module declares, in the same shape:
+
+* ``PARAMS_DTYPE``: the numpy record of its packed parameters, made by a ``pack`` function
+  from the block's frozen, validated parameter dataclass;
+* ``STATE``: the names and units of its own continuous state (an empty tuple when it has none);
+* compiled functions with explicit inputs and outputs (see each module).
+
+A block knows nothing of any other block's layout, of the scenario format or of the loop it
+sits in; :mod:`quadeso.kernel` composes the blocks of a scenario into one compiled loop.
+
+=============  =============================================================================
+block          interface (compiled functions)
+=============  =============================================================================
+plant          ``derivative(x, u, force, torque, p, dx)``, ``divergence(x)``
+actuation      ``output(xa, cmd, p, u)``, ``derivative(xa, cmd, p, dxa)``
+sensing        ``measure(t, x, force, force_dot, p_plant, p, xm, oracle)``
+disturbance    ``evaluate(t, x, p, work, force, torque, v_dist, force_dot)``
+reference      ``evaluate(t, p, work, ref)``
+estimation     ``output(xe, p, w_hat, d_hat, has)``, ``derivative(xe, y, v, p, dxe)``,
+               ``advance(xe, y, v, p, work)``
+control        ``output(t, xc, xm, oracle, w_hat, d_hat, has, ref, v_dist, p, work, cmd, v)``,
+               ``derivative(xc, p, work, dxc)``, ``advance(xc, p, work, h)``
+metrics        ``derivative(t, y, ref, v, dq)``
+=============  =============================================================================
+"""

@@ -1,0 +1,51 @@
+"""Actuation block: what the plant receives for the controller's command.
+
+``ideal`` is the paper's actuation: the commanded thrust [N] and torques [N m] act at once and
+without limit, so it has no state.  The interface admits a rotor model with its own state
+(motor lag) and saturation: ``output`` gives the input actually applied, which is what the
+controller and the observer must be told, and ``derivative`` the rate of the block's state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadeso._jit import jit, jit_inline
+from quadeso.signal_names import SignalInfo
+
+KIND = "actuation"
+NAME = "ideal"
+
+STATE: tuple[SignalInfo, ...] = ()
+N_STATE = 0
+
+PARAMS_DTYPE = np.dtype([("unused", "f8")])
+"""The ideal actuation has no parameters (numpy records need one field)."""
+
+
+def pack() -> np.ndarray:
+    """The 0-d parameter record."""
+    return np.zeros((), dtype=PARAMS_DTYPE)
+
+
+def initial_state() -> np.ndarray:
+    """Initial actuation state (none)."""
+    return np.zeros(N_STATE)
+
+
+@jit
+def new_work(p) -> np.ndarray:
+    """Scratch record of one run (none needed)."""
+    return np.zeros(1, dtype=PARAMS_DTYPE)
+
+
+@jit_inline
+def output(xa: np.ndarray, cmd: np.ndarray, p, u: np.ndarray) -> None:
+    """Write the applied thrust and torques into ``u`` (4,): the command itself."""
+    for i in range(4):
+        u[i] = cmd[i]
+
+
+@jit_inline
+def derivative(xa: np.ndarray, cmd: np.ndarray, p, dxa: np.ndarray) -> None:
+    """Rate of the actuation state (nothing to write)."""

@@ -1,0 +1,77 @@
+"""Control blocks and their registry.
+
+Each controller is one module with a parameter record (a subclass of
+:class:`quadeso.blocks.control.base.ControllerParams`) and the compiled functions of the control
+interface; it becomes available by name through one line of :data:`CONTROLLERS`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from quadeso.blocks.control import dfl, pid
+from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.estimation import EsoSettings
+from quadeso.errors import ConfigError
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerPreset:
+    """A named controller: its description and how to build it (and its estimator).
+
+    ``make(**options)`` returns (controller parameters, estimator settings or None); it accepts
+    the keyword options named in ``options``.
+    """
+
+    name: str
+    description: str
+    make: Callable[..., tuple[ControllerParams, EsoSettings | None]]
+    options: tuple[str, ...]
+
+
+def _dfl(compensate: bool) -> Callable[..., tuple[ControllerParams, EsoSettings | None]]:
+    def make(eso: EsoSettings | None = None, **options) -> tuple[ControllerParams,
+                                                                 EsoSettings | None]:
+        ctrl = dfl.FeedbackLinearization(compensate=compensate, **options)
+        return ctrl, ((eso or EsoSettings()) if ctrl.needs_estimator else None)
+    return make
+
+
+def _pid(eso: EsoSettings | None = None, **options) -> tuple[ControllerParams, None]:
+    return pid.CascadedPID(**options), None
+
+
+_DFL_OPTIONS = ("eso", "gains", "feedback", "reference_feedforward", "model")
+_PID_OPTIONS = ("position_bandwidth", "attitude_bandwidth", "yaw_bandwidth", "max_tilt",
+                "feedforward", "model")
+
+CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
+    ControllerPreset("sf", "dynamic feedback linearization with state feedback (27)",
+                     _dfl(False), _DFL_OPTIONS),
+    ControllerPreset("sf-eso", "dynamic feedback linearization, state feedback and ESO "
+                     "disturbance compensation (29)", _dfl(True), _DFL_OPTIONS),
+    ControllerPreset("pid", "cascaded PID: position PID -> thrust and attitude targets -> "
+                     "attitude PD", _pid, _PID_OPTIONS),
+)}
+"""Every controller quadeso can run, by the name the CLI and scenario files use."""
+
+
+def make_controller(name: str, **options) -> tuple[ControllerParams, EsoSettings | None]:
+    """Controller (and estimator) of a registered name, with its options."""
+    try:
+        preset = CONTROLLERS[name]
+    except KeyError:
+        raise ConfigError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}"
+                          ) from None
+    unknown = sorted(set(options) - set(preset.options))
+    if unknown:
+        raise ConfigError(f"controller {name!r} has no option {', '.join(map(repr, unknown))}; "
+                          f"its options: {', '.join(preset.options)}")
+    try:
+        return preset.make(**options)
+    except TypeError as err:
+        raise ConfigError(f"controller {name!r}: {err}") from None
+
+
+__all__ = ["CONTROLLERS", "ControllerParams", "ControllerPreset", "make_controller"]

@@ -1,0 +1,50 @@
+"""What every control block's parameter record provides to the composition."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from quadeso.params import QuadrotorParams
+    from quadeso.scenario import Scenario
+
+
+class ControllerParams:
+    """Base of the frozen parameter records of control blocks.
+
+    A subclass is a frozen dataclass that names its block module in ``MODULE`` (whose compiled
+    functions follow the interface of :mod:`quadeso.blocks`) and implements the methods below.
+    """
+
+    __slots__ = ()
+
+    MODULE: ClassVar[str]
+    """Import path of the block module with the compiled functions."""
+
+    @property
+    def label(self) -> str:
+        """Name in tables and figures."""
+        raise NotImplementedError
+
+    @property
+    def needs_estimator(self) -> bool:
+        """Whether the controller reads the estimator's output."""
+        return False
+
+    @property
+    def has_linearized_input(self) -> bool:
+        """Whether its per-axis command v is a linearized input (so d = y^(r) - v is defined)."""
+        return False
+
+    def pack(self, plant: QuadrotorParams, estimator_axes: tuple[bool, ...]) -> np.ndarray:
+        """The 0-d parameter record of the block module."""
+        raise NotImplementedError
+
+    def initial_state(self, scenario: Scenario) -> np.ndarray:
+        """The controller's own state at t = 0."""
+        raise NotImplementedError
+
+    def check(self, scenario: Scenario) -> None:
+        """Raise ConfigError if the controller cannot run in ``scenario`` (e.g. its step)."""

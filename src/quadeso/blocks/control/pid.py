@@ -1,0 +1,213 @@
+"""Control block: a cascaded PID of the kind flight stacks fly.
+
+Position loop (x, y, z): PID on the position error with velocity damping and feed-forward of
+the reference acceleration gives the desired acceleration a_j = R_j'' + K_p e_j + K_i int e_j
++ K_d e_j'.  Thrust and small-angle attitude targets then realize it: thrust
+T = m (a_z + g) / (cos phi cos theta), and for heading psi
+
+    theta_des = (a_x cos psi + a_y sin psi) / (a_z + g),
+    phi_des   = (a_x sin psi - a_y cos psi) / (a_z + g),
+
+limited to +-``max_tilt``.  Attitude loop: PD on the torques, tau = I (K_pa (eta_des - eta) -
+K_da eta'), and yaw PD with the reference's rate and acceleration fed forward.
+
+Tuning by bandwidth: the position loop's poles all at -omega_p (K_d = 3 omega_p,
+K_p = 3 omega_p^2, K_i = omega_p^3, so with a fast attitude loop e''' + K_d e'' + K_p e' +
+K_i e = 0 has characteristic polynomial (s + omega_p)^3), the attitude and yaw loops critically
+damped at -omega_a and -omega_psi (K_p = omega^2, K_d = 2 omega).  On the paper's plant the z and
+psi loops are exactly these linear loops; x and y are so only while the attitude loop is much
+faster than the position loop and the tilt stays small.
+
+State: the three integrals of the position error [m s].  Continuous execution integrates them
+with the plant; sampled execution advances them by forward Euler, as flight code does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from quadeso import status as st
+from quadeso._jit import jit, jit_inline
+from quadeso.blocks.control.base import ControllerParams
+from quadeso.errors import ConfigError
+from quadeso.params import QuadrotorParams
+from quadeso.signal_names import SignalInfo
+from quadeso.validation import check_positive
+
+if TYPE_CHECKING:
+    from quadeso.scenario import Scenario
+
+KIND = "control"
+NAME = "pid"
+
+STATE: tuple[SignalInfo, ...] = (
+    SignalInfo("int_ex", "m s", "integral of the x position error"),
+    SignalInfo("int_ey", "m s", "integral of the y position error"),
+    SignalInfo("int_ez", "m s", "integral of the z position error"),
+)
+N_STATE = 3
+
+AUX: tuple[SignalInfo, ...] = (
+    SignalInfo("phi_des", "rad", "roll target of the attitude loop"),
+    SignalInfo("theta_des", "rad", "pitch target of the attitude loop"),
+)
+N_AUX = len(AUX)
+
+V_UNITS = ("m/s^2", "m/s^2", "m/s^2", "rad/s^2")
+"""Unit of the per-axis command v: desired accelerations (the effort metric integrates v^2)."""
+
+MIN_TILT_COSINE = 0.2
+"""The thrust's tilt compensation 1 / (cos phi cos theta) is limited to 1 / this."""
+MIN_VERTICAL_FRACTION = 0.1
+"""a_z + g is kept >= this fraction of g when it divides the attitude targets."""
+
+
+@dataclass(frozen=True, slots=True)
+class CascadedPID(ControllerParams):
+    """Parameters of the cascaded PID.
+
+    Attributes
+    ----------
+    position_bandwidth : float
+        omega_p [rad/s]: the position loop's three poles at -omega_p.
+    attitude_bandwidth : float
+        omega_a [rad/s]: roll and pitch loops critically damped at -omega_a (keep it several
+        times omega_p).
+    yaw_bandwidth : float
+        omega_psi [rad/s].
+    max_tilt : float
+        Limit of the roll and pitch targets [rad].
+    feedforward : bool
+        Feed the reference's acceleration (and yaw rate and acceleration) forward.
+    model : QuadrotorParams or None
+        Mass and inertia the controller uses; None means the plant's.
+    """
+
+    MODULE: ClassVar[str] = __name__
+
+    position_bandwidth: float = 1.5
+    attitude_bandwidth: float = 15.0
+    yaw_bandwidth: float = 3.0
+    max_tilt: float = 0.6
+    feedforward: bool = True
+    model: QuadrotorParams | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("position_bandwidth", "attitude_bandwidth", "yaw_bandwidth"):
+            check_positive(f"PID {name}", getattr(self, name), unit="rad/s")
+        tilt = check_positive("PID max_tilt", self.max_tilt, unit="rad")
+        if tilt >= math.pi / 2:
+            raise ConfigError(f"PID max_tilt must be below pi/2 rad, got {self.max_tilt!r}")
+        if not isinstance(self.feedforward, bool | np.bool_):
+            raise ConfigError(f"PID feedforward must be True or False, got "
+                              f"{self.feedforward!r}")
+        if self.model is not None and not isinstance(self.model, QuadrotorParams):
+            raise ConfigError(f"PID model must be a QuadrotorParams or None, got "
+                              f"{self.model!r}")
+
+    @property
+    def label(self) -> str:
+        """Name in tables and figures."""
+        return "PID"
+
+    def gains(self) -> dict[str, float]:
+        """The gains that the bandwidths give (see the module)."""
+        wp, wa, wy = self.position_bandwidth, self.attitude_bandwidth, self.yaw_bandwidth
+        return {"kp": 3 * wp**2, "ki": wp**3, "kd": 3 * wp, "kp_att": wa**2, "kd_att": 2 * wa,
+                "kp_yaw": wy**2, "kd_yaw": 2 * wy}
+
+    def pack(self, plant: QuadrotorParams, estimator_axes: tuple[bool, ...]) -> np.ndarray:
+        """The 0-d parameter record."""
+        rec = np.zeros((), dtype=PARAMS_DTYPE)
+        for name, value in self.gains().items():
+            rec[name] = value
+        model = plant if self.model is None else self.model
+        rec["mass"], rec["ixx"], rec["iyy"], rec["izz"], rec["gravity"] = (
+            model.mass, model.ixx, model.iyy, model.izz, model.gravity)
+        rec["max_tilt"] = self.max_tilt
+        rec["feedforward"] = int(self.feedforward)
+        return rec
+
+    def initial_state(self, scenario: Scenario) -> np.ndarray:
+        """Integrators start at zero."""
+        return np.zeros(N_STATE)
+
+
+PARAMS_DTYPE = np.dtype([
+    ("kp", "f8"), ("ki", "f8"), ("kd", "f8"),        # position loop [1/s^2], [1/s^3], [1/s]
+    ("kp_att", "f8"), ("kd_att", "f8"),              # attitude loop [1/s^2], [1/s]
+    ("kp_yaw", "f8"), ("kd_yaw", "f8"),              # yaw loop [1/s^2], [1/s]
+    ("mass", "f8"), ("ixx", "f8"), ("iyy", "f8"), ("izz", "f8"), ("gravity", "f8"),
+    ("max_tilt", "f8"),                              # [rad]
+    ("feedforward", "i8"),
+])
+
+WORK_DTYPE = np.dtype([("error", "f8", (3,))])
+
+
+@jit
+def new_work(p) -> np.ndarray:
+    """Scratch record of one run."""
+    return np.zeros(1, dtype=WORK_DTYPE)
+
+
+@jit_inline
+def _clip(value: float, limit: float) -> float:
+    return max(-limit, min(limit, value))
+
+
+@jit_inline
+def output(t: float, xc: np.ndarray, xm: np.ndarray, oracle: np.ndarray, w_hat: np.ndarray,
+           d_hat: np.ndarray, has: np.ndarray, ref: np.ndarray, v_dist: np.ndarray, p, work,
+           cmd: np.ndarray, v: np.ndarray, aux: np.ndarray) -> int:
+    """Position PID, thrust and attitude targets, attitude PD (same interface as ``dfl``)."""
+    ff = p["feedforward"]
+    err = work["error"]
+    for j in range(3):
+        e = ref[j, 0] - xm[2 * j]
+        de = ref[j, 1] - xm[2 * j + 1]
+        err[j] = e
+        a = p["kp"] * e + p["ki"] * xc[j] + p["kd"] * de
+        if ff:
+            a += ref[j, 2]
+        v[j] = a
+    phi, theta, psi = xm[6], xm[8], xm[10]
+    g = p["gravity"]
+    vertical = max(v[2] + g, MIN_VERTICAL_FRACTION * g)
+    tilt_cos = max(math.cos(phi) * math.cos(theta), MIN_TILT_COSINE)
+    cmd[0] = p["mass"] * (v[2] + g) / tilt_cos
+    sp, cp = math.sin(psi), math.cos(psi)
+    theta_des = _clip((v[0] * cp + v[1] * sp) / vertical, p["max_tilt"])
+    phi_des = _clip((v[0] * sp - v[1] * cp) / vertical, p["max_tilt"])
+    aux[0] = phi_des
+    aux[1] = theta_des
+    cmd[1] = p["ixx"] * (p["kp_att"] * (phi_des - phi) - p["kd_att"] * xm[7])
+    cmd[2] = p["iyy"] * (p["kp_att"] * (theta_des - theta) - p["kd_att"] * xm[9])
+    yaw_acc = p["kp_yaw"] * (ref[3, 0] - psi)
+    if ff:
+        yaw_acc += p["kd_yaw"] * (ref[3, 1] - xm[11]) + ref[3, 2]
+    else:
+        yaw_acc -= p["kd_yaw"] * xm[11]
+    v[3] = yaw_acc
+    cmd[3] = p["izz"] * yaw_acc
+    return st.OK
+
+
+@jit_inline
+def derivative(xc: np.ndarray, p, work, dxc: np.ndarray) -> None:
+    """Rates of the integrators: the position errors of the last :func:`output`."""
+    err = work["error"]
+    for j in range(3):
+        dxc[j] = err[j]
+
+
+@jit_inline
+def advance(xc: np.ndarray, p, work, h: float) -> None:
+    """Integrators one sample period ``h`` later (forward Euler)."""
+    err = work["error"]
+    for j in range(3):
+        xc[j] += h * err[j]

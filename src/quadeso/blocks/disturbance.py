@@ -1,0 +1,131 @@
+"""Disturbance block: external forces and torques as constants plus sums of sines.
+
+Channels (6): T_x, T_y, T_z [N] in the earth frame, then T_phi, T_theta, T_psi [N m] about
+the body axes.  Where they enter is a parameter (:class:`quadeso.disturbances.DisturbanceEntry`):
+
+* ``force``: on the plant, as in eqs. (1)-(3);
+* ``linearized-input``: T_x, T_y, T_z, T_psi added to the controller's linearized input v (a
+  literal reading of (14) with d_q = T_q), roll and pitch torques still on the plant.
+
+``evaluate`` receives the plant state so that the interface admits disturbances that depend on
+it (aerodynamic drag on the air-relative velocity); the sums of sines do not read it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadeso._jit import jit, jit_inline
+from quadeso.disturbances import Disturbance, DisturbanceEntry
+from quadeso.signal_names import SignalInfo
+from quadeso.signals import MAX_TERMS, eval_planned_sines_into, plan_sines, sine_table_into
+from quadeso.states import DISTURBANCE_CHANNELS
+
+KIND = "disturbance"
+NAME = "sines"
+
+STATE: tuple[SignalInfo, ...] = ()
+N_STATE = 0
+N_CHANNELS = 6
+
+ENTRY_FORCE = 0
+ENTRY_LINEARIZED = 1
+_ENTRY_CODE = {DisturbanceEntry.FORCE: ENTRY_FORCE,
+               DisturbanceEntry.LINEARIZED_INPUT: ENTRY_LINEARIZED}
+
+PARAMS_DTYPE = np.dtype([
+    ("amplitude", "f8", (N_CHANNELS, MAX_TERMS)),  # [N] or [N m]
+    ("frequency", "f8", (N_CHANNELS, MAX_TERMS)),  # [rad/s]
+    ("phase", "f8", (N_CHANNELS, MAX_TERMS)),      # [rad]
+    ("offset", "f8", (N_CHANNELS,)),               # [N] or [N m]
+    ("entry", "i8"),                               # ENTRY_FORCE or ENTRY_LINEARIZED
+])
+
+WORK_DTYPE = np.dtype([
+    ("time", "f8"),                                  # time the values below hold (NaN: none)
+    ("start", "i8", (N_CHANNELS + 1,)),              # sine plan (signals.plan_sines)
+    ("term", "i8", (N_CHANNELS * MAX_TERMS,)),
+    ("source", "i8", (N_CHANNELS * MAX_TERMS,)),
+    ("sin", "f8", (N_CHANNELS * MAX_TERMS,)),
+    ("cos", "f8", (N_CHANNELS * MAX_TERMS,)),
+    ("value", "f8", (N_CHANNELS,)),
+    ("rate", "f8", (N_CHANNELS,)),
+])
+
+OUTPUT: tuple[SignalInfo, ...] = (
+    *(SignalInfo(f"force_{a}", "N", f"external force on the plant, earth {a}") for a in "xyz"),
+    *(SignalInfo(f"torque_{a}", "N m", f"external torque on the plant, body {a}")
+      for a in ("phi", "theta", "psi")),
+    *(SignalInfo(f"v_{a}", "axis unit/s^r", "disturbance added to the linearized input")
+      for a in ("x", "y", "z", "psi")),
+)
+
+
+def pack(disturbance: Disturbance) -> np.ndarray:
+    """The 0-d parameter record of ``disturbance``."""
+    rec = np.zeros((), dtype=PARAMS_DTYPE)
+    rec["amplitude"], rec["frequency"], rec["phase"], rec["offset"] = disturbance.pack()
+    rec["entry"] = _ENTRY_CODE[disturbance.entry]
+    return rec
+
+
+@jit
+def new_work(p) -> np.ndarray:
+    """Scratch record of one run: the sine plan of ``p`` and an empty value cache."""
+    buf = np.zeros(1, dtype=WORK_DTYPE)
+    w = buf[0]
+    w["time"] = math.nan
+    plan_sines(p["amplitude"], p["frequency"], p["phase"], w["start"], w["term"], w["source"])
+    return buf
+
+
+@jit_inline
+def _update(t: float, p, w) -> None:
+    """Channel values and rates at ``t`` into ``w`` (nothing to do if it holds ``t``)."""
+    if w["time"] == t:
+        return
+    sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
+                    w["sin"], w["cos"])
+    for order, out in ((0, w["value"]), (1, w["rate"])):
+        eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"],
+                                w["term"], w["source"], order, w["sin"], w["cos"], out)
+    w["time"] = t
+
+
+@jit_inline
+def evaluate(t: float, x: np.ndarray, p, w, force: np.ndarray, torque: np.ndarray,
+             v_dist: np.ndarray, force_dot: np.ndarray) -> None:
+    """Write the disturbance at time ``t`` and plant state ``x``.
+
+    Parameters
+    ----------
+    force, torque : ndarray (3,)
+        On the plant [N], [N m].
+    v_dist : ndarray (4,)
+        Added to the linearized input of axes x, y, z, psi (zero with entry ``force``).
+    force_dot : ndarray (3,)
+        Rate of ``force`` [N/s].
+    """
+    _update(t, p, w)
+    value, rate = w["value"], w["rate"]
+    if p["entry"] == ENTRY_FORCE:
+        for i in range(3):
+            force[i] = value[i]
+            torque[i] = value[3 + i]
+            force_dot[i] = rate[i]
+            v_dist[i] = 0.0
+        v_dist[3] = 0.0
+    else:
+        for i in range(3):
+            force[i] = 0.0
+            force_dot[i] = 0.0
+            v_dist[i] = value[i]
+        torque[0] = value[3]
+        torque[1] = value[4]
+        torque[2] = 0.0
+        v_dist[3] = value[5]
+
+
+__all__ = ["DISTURBANCE_CHANNELS", "PARAMS_DTYPE", "evaluate", "new_work", "pack"]

@@ -1,0 +1,291 @@
+"""Estimation block: the linear extended state observer (17)-(18) of any order, per axis.
+
+For an axis of relative degree r with y^(r) = v + d, the observer of order n >= r + 1 has the
+states [y_hat, y_hat', ..., y_hat^(r-1), d_hat, d_hat', ...] and the gains
+beta_i = C(n, i) omega^i of (22)-(25), which put every pole of the estimation error at -omega.
+The translational axes x, y, z share (order_q, omega_q); yaw has its own ESO or none, as in the
+paper.  "No estimator" is the same block with no axis (it has then no effect and costs nothing
+but a few zero slots of state).
+
+Execution:
+
+* continuous: ``derivative`` is integrated with the plant by RK4;
+* sampled at period h: ``advance`` applies either the exact zero-order-hold discretization of
+  (17) (y and v held over the sample; ``zoh``) or forward Euler (``euler``, as flight code
+  does; stable for omega h < 2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from quadeso._jit import jit, jit_inline
+from quadeso.design import eso_error_matrix, eso_gains
+from quadeso.errors import ConfigError
+from quadeso.signal_names import SignalInfo
+from quadeso.validation import check_int, check_positive
+
+KIND = "estimation"
+NAME = "linear-eso"
+
+MAX_ORDER = 8
+"""Largest ESO order per axis the packed representation holds."""
+N_AXES = 4
+AXES = ("x", "y", "z", "psi")
+RELATIVE_DEGREE = (4, 4, 4, 2)
+N_STATE = N_AXES * MAX_ORDER
+
+STATE: tuple[SignalInfo, ...] = tuple(
+    SignalInfo(f"{a}_{i}", "", f"ESO state {i} of axis {a}: estimate of the output's derivative "
+               f"{i} (i < r), then of the lumped disturbance and its derivatives")
+    for a in AXES for i in range(MAX_ORDER))
+
+
+class EsoInit(StrEnum):
+    """Initial state of the ESO."""
+
+    ZERO = "zero"  #: all estimates zero ("other states were set to zero")
+    TRUE = "true"  #: the true output derivatives and the true lumped disturbance at t = 0
+
+
+class Discretization(StrEnum):
+    """How the ESO advances over one sample in sampled execution."""
+
+    ZOH = "zoh"  #: exact zero-order-hold discretization of (17)
+    EULER = "euler"  #: forward Euler, x_hat += h (A x_hat + B [y, v])
+
+
+METHOD_ZOH = 0
+METHOD_EULER = 1
+
+EULER_STABILITY_LIMIT = 2.0
+"""Forward Euler on the error dynamics (all poles at -omega) is stable for omega h < 2."""
+
+
+@dataclass(frozen=True, slots=True)
+class EsoSettings:
+    """Linear ESO (17)-(18) with bandwidth-parameterized gains (22)-(25).
+
+    Attributes
+    ----------
+    omega_q : float
+        Bandwidth of the ESO of each translational axis [rad/s] (paper: 70).
+    order_q : int
+        Order of the translational ESO: 5 as in the paper (4 states + disturbance); higher
+        orders add estimates of the disturbance's derivatives (generalized ESO).
+    omega_psi : float or None
+        Bandwidth of the yaw ESO [rad/s]; None means no yaw ESO, as in the paper.
+    order_psi : int
+        Order of the yaw ESO (3 as in (18)).
+    init : EsoInit
+        Initial state.
+    discretization : Discretization
+        Used in sampled execution only.
+    """
+
+    omega_q: float = 70.0
+    order_q: int = 5
+    omega_psi: float | None = None
+    order_psi: int = 3
+    init: EsoInit = EsoInit.ZERO
+    discretization: Discretization = Discretization.ZOH
+
+    def __post_init__(self) -> None:
+        check_positive("ESO omega_q", self.omega_q, unit="rad/s")
+        if self.omega_psi is not None:
+            check_positive("ESO omega_psi", self.omega_psi, unit="rad/s")
+        for name, order, r in (("order_q", self.order_q, 4), ("order_psi", self.order_psi, 2)):
+            check_int(f"ESO {name}", order)
+            if not (r + 1 <= order <= MAX_ORDER):
+                raise ConfigError(f"ESO {name} must be between {r + 1} (relative degree + 1) "
+                                  f"and {MAX_ORDER}, got {order}")
+        for name, enum in (("init", EsoInit), ("discretization", Discretization)):
+            try:
+                object.__setattr__(self, name, enum(getattr(self, name)))
+            except ValueError:
+                raise ConfigError(f"ESO {name} must be one of {[e.value for e in enum]}, got "
+                                  f"{getattr(self, name)!r}") from None
+
+    def axis(self, j: int) -> tuple[int, float]:
+        """(order, omega) of axis j; order 0 when the axis has no ESO."""
+        if j < 3:
+            return self.order_q, self.omega_q
+        return (0, 0.0) if self.omega_psi is None else (self.order_psi, self.omega_psi)
+
+
+PARAMS_DTYPE = np.dtype([
+    ("order", "i8", (N_AXES,)),                     # 0: no ESO on this axis
+    ("beta", "f8", (N_AXES, MAX_ORDER)),            # gains (22)-(25)
+    ("method", "i8"),                               # METHOD_ZOH or METHOD_EULER (sampled)
+    ("h", "f8"),                                    # sample period [s] (sampled)
+    ("ad", "f8", (N_AXES, MAX_ORDER, MAX_ORDER)),   # ZOH transition matrix per axis
+    ("bd", "f8", (N_AXES, MAX_ORDER, 2)),           # ZOH input matrix per axis, inputs [y, v]
+])
+
+WORK_DTYPE = np.dtype([("next", "f8", (MAX_ORDER,)), ("deriv", "f8", (N_STATE,))])
+
+
+def continuous_matrices(order: int, r: int, omega: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of x_hat' = A x_hat + B [y, v] for one axis."""
+    beta = eso_gains(order, omega)
+    a = eso_error_matrix(beta)
+    b = np.zeros((order, 2))
+    b[:, 0] = beta
+    b[r - 1, 1] = 1.0
+    return a, b
+
+
+def zoh_matrices(order: int, r: int, omega: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold (Ad, Bd) of one axis at sample period ``h`` [s]."""
+    from scipy.linalg import expm
+
+    a, b = continuous_matrices(order, r, omega)
+    block = np.zeros((order + 2, order + 2))
+    block[:order, :order] = a * h
+    block[:order, order:] = b * h
+    phi = expm(block)
+    return phi[:order, :order], phi[:order, order:]
+
+
+def pack(settings: EsoSettings | None, sample_period: float | None = None) -> np.ndarray:
+    """The 0-d parameter record; ``settings`` None is the block with no axis.
+
+    ``sample_period`` [s] is given in sampled execution; the ZOH matrices are made for it.
+    """
+    rec = np.zeros((), dtype=PARAMS_DTYPE)
+    if settings is None:
+        return rec
+    rec["method"] = (METHOD_ZOH if settings.discretization is Discretization.ZOH
+                     else METHOD_EULER)
+    rec["h"] = 0.0 if sample_period is None else sample_period
+    for j in range(N_AXES):
+        order, omega = settings.axis(j)
+        if not order:
+            continue
+        rec["order"][j] = order
+        rec["beta"][j, :order] = eso_gains(order, omega)
+        if sample_period is not None and rec["method"] == METHOD_ZOH:
+            ad, bd = zoh_matrices(order, RELATIVE_DEGREE[j], omega, sample_period)
+            rec["ad"][j, :order, :order] = ad
+            rec["bd"][j, :order, :] = bd
+    return rec
+
+
+def bandwidths(p: np.ndarray) -> np.ndarray:
+    """omega of each axis (..., 4) from packed records (beta_1 = n omega); 0 without an ESO."""
+    order = p["order"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(order > 0, p["beta"][..., 0] / np.maximum(order, 1), 0.0)
+
+
+def initial_state(values: np.ndarray | None = None) -> np.ndarray:
+    """Initial observer state (zero unless ``values`` (4, MAX_ORDER) is given)."""
+    x0 = np.zeros(N_STATE)
+    if values is not None:
+        x0[:] = np.asarray(values, dtype=float).reshape(N_STATE)
+    return x0
+
+
+@jit
+def new_work(p) -> np.ndarray:
+    """Scratch record of one run."""
+    return np.zeros(1, dtype=WORK_DTYPE)
+
+
+@jit_inline
+def output(xe: np.ndarray, p, w_hat: np.ndarray, d_hat: np.ndarray, has: np.ndarray) -> None:
+    """Write the estimates: w_hat (4, 4) of [y, y', ...], d_hat (4,), has (4,) 1.0 or 0.0."""
+    order = p["order"]
+    for j in range(N_AXES):
+        r = RELATIVE_DEGREE[j]
+        base = j * MAX_ORDER
+        if order[j] > 0:
+            has[j] = 1.0
+            for i in range(4):
+                w_hat[j, i] = xe[base + i] if i < r else 0.0
+            d_hat[j] = xe[base + r]
+        else:
+            has[j] = 0.0
+            for i in range(4):
+                w_hat[j, i] = 0.0
+            d_hat[j] = 0.0
+
+
+@jit_inline
+def derivative(xe: np.ndarray, y: np.ndarray, v: np.ndarray, p, dxe: np.ndarray) -> None:
+    """Write d(x_hat)/dt of (17) into ``dxe`` given outputs ``y`` (4,) and inputs ``v`` (4,)."""
+    order = p["order"]
+    beta = p["beta"]
+    for j in range(N_AXES):
+        n = order[j]
+        base = j * MAX_ORDER
+        for i in range(MAX_ORDER):  # slots beyond the observer's order stay zero
+            dxe[base + i] = 0.0
+        if n > 0:
+            innov = xe[base] - y[j]
+            for i in range(n - 1):
+                dxe[base + i] = xe[base + i + 1] - beta[j, i] * innov
+            dxe[base + n - 1] = -beta[j, n - 1] * innov
+            dxe[base + RELATIVE_DEGREE[j] - 1] += v[j]
+
+
+@jit_inline
+def advance(xe: np.ndarray, y: np.ndarray, v: np.ndarray, p, w) -> None:
+    """Advance ``xe`` over one sample period with y and v held (ZOH or Euler, see the module)."""
+    order = p["order"]
+    if p["method"] == METHOD_EULER:
+        deriv = w["deriv"]
+        derivative(xe, y, v, p, deriv)
+        h = p["h"]
+        for i in range(N_STATE):
+            xe[i] += h * deriv[i]
+        return
+    nxt = w["next"]
+    ad, bd = p["ad"], p["bd"]
+    for j in range(N_AXES):
+        n = order[j]
+        base = j * MAX_ORDER
+        for i in range(n):
+            acc = bd[j, i, 0] * y[j] + bd[j, i, 1] * v[j]
+            for k in range(n):
+                acc += ad[j, i, k] * xe[base + k]
+            nxt[i] = acc
+        for i in range(n):
+            xe[base + i] = nxt[i]
+
+
+def check_step(settings: EsoSettings, dt: float, sample_period: float | None) -> None:
+    """Refuse a step at which the observer's discretization is unstable (ConfigError)."""
+    for j in range(N_AXES):
+        order, omega = settings.axis(j)
+        if not order:
+            continue
+        name = "omega_q" if j < 3 else "omega_psi"
+        if sample_period is None:
+            if omega * dt >= RK4_REAL_STABILITY_LIMIT:
+                raise ConfigError(observer_step_error(dt, omega, name))
+        elif (settings.discretization is Discretization.EULER
+              and omega * sample_period >= EULER_STABILITY_LIMIT):
+            raise ConfigError(
+                f"control period {sample_period:g} s is too long for the forward-Euler ESO "
+                f"with {name} = {omega:g} rad/s: omega*h = {omega * sample_period:.4g} >= 2, "
+                f"where Euler is unstable on the error dynamics; use a control rate above "
+                f"{omega / EULER_STABILITY_LIMIT:.4g} Hz or discretization 'zoh'")
+
+
+RK4_REAL_STABILITY_LIMIT = 2.785293563405282
+"""Classical RK4 is stable for h*lambda on the negative real axis down to -2.7853."""
+
+
+def observer_step_error(dt: float, omega: float, name: str) -> str:
+    """Message refusing an RK4 step ``dt`` at which the ESO of bandwidth ``omega`` is unstable."""
+    limit = RK4_REAL_STABILITY_LIMIT
+    return (f"dt = {dt:g} s is too large for the ESO bandwidth {name} = {omega:g} rad/s: "
+            f"omega*dt = {omega * dt:.4g}, and RK4 is unstable on the observer's error dynamics "
+            f"(all poles at -omega) beyond omega*dt = {limit:.4f}; use dt < {limit / omega:.4g} s")
+
+
+__all__ = ["Discretization", "EsoInit", "EsoSettings"]

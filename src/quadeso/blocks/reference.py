@@ -1,0 +1,79 @@
+"""Reference block: desired outputs R_x, R_y, R_z [m] and R_psi [rad] with exact derivatives.
+
+Each axis is a constant plus a sum of sines (:class:`quadeso.references.Reference`);
+``evaluate`` writes R_j^(k) for k = 0..4, the orders any controller may feed forward.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quadeso._jit import jit, jit_inline
+from quadeso.references import Reference
+from quadeso.signal_names import SignalInfo
+from quadeso.signals import MAX_TERMS, eval_planned_sines_into, plan_sines, sine_table_into
+
+KIND = "reference"
+NAME = "sines"
+
+STATE: tuple[SignalInfo, ...] = ()
+N_STATE = 0
+N_AXES = 4
+MAX_ORDER = 4
+"""Highest derivative written: R^(4), the feed-forward of a relative-degree-4 axis."""
+
+PARAMS_DTYPE = np.dtype([
+    ("amplitude", "f8", (N_AXES, MAX_TERMS)),  # [m] or [rad]
+    ("frequency", "f8", (N_AXES, MAX_TERMS)),  # [rad/s]
+    ("phase", "f8", (N_AXES, MAX_TERMS)),      # [rad]
+    ("offset", "f8", (N_AXES,)),               # [m] or [rad]
+])
+
+WORK_DTYPE = np.dtype([
+    ("time", "f8"),
+    ("start", "i8", (N_AXES + 1,)),
+    ("term", "i8", (N_AXES * MAX_TERMS,)),
+    ("source", "i8", (N_AXES * MAX_TERMS,)),
+    ("sin", "f8", (N_AXES * MAX_TERMS,)),
+    ("cos", "f8", (N_AXES * MAX_TERMS,)),
+    ("value", "f8", (N_AXES, MAX_ORDER + 1)),
+])
+
+OUTPUT: tuple[SignalInfo, ...] = (
+    SignalInfo("x", "m"), SignalInfo("y", "m"), SignalInfo("z", "m"), SignalInfo("psi", "rad"))
+
+
+def pack(reference: Reference) -> np.ndarray:
+    """The 0-d parameter record of ``reference``."""
+    rec = np.zeros((), dtype=PARAMS_DTYPE)
+    rec["amplitude"], rec["frequency"], rec["phase"], rec["offset"] = reference.pack()
+    return rec
+
+
+@jit
+def new_work(p) -> np.ndarray:
+    """Scratch record of one run: the sine plan of ``p`` and an empty value cache."""
+    buf = np.zeros(1, dtype=WORK_DTYPE)
+    w = buf[0]
+    w["time"] = math.nan
+    plan_sines(p["amplitude"], p["frequency"], p["phase"], w["start"], w["term"], w["source"])
+    return buf
+
+
+@jit_inline
+def evaluate(t: float, p, w, ref: np.ndarray) -> None:
+    """Write R_j^(k) at time ``t`` into ``ref`` (4, MAX_ORDER + 1)."""
+    if w["time"] != t:
+        sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
+                        w["sin"], w["cos"])
+        value = w["value"]
+        for k in range(MAX_ORDER + 1):
+            eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"],
+                                    w["term"], w["source"], k, w["sin"], w["cos"], value[:, k])
+        w["time"] = t
+    value = w["value"]
+    for j in range(N_AXES):
+        for k in range(MAX_ORDER + 1):
+            ref[j, k] = value[j, k]

@@ -1,0 +1,56 @@
+"""Sensing block: what the controller and the observer are told about the plant.
+
+``ideal`` measures the full plant state exactly and at once.  It also passes the *oracle*: the
+external force and its rate [N, N/s] and the true mass and gravity, which only the paper's
+``true`` state feedback reads (it feeds back the true q'' and q''', which no real sensor gives).
+The interface admits a measured subset with noise and delay: ``measure`` writes a measured plant
+state ``xm``, and the loop may hand it over samples late (see :mod:`quadeso.kernel`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadeso._jit import jit, jit_inline
+from quadeso.signal_names import SignalInfo
+
+KIND = "sensing"
+NAME = "ideal"
+
+STATE: tuple[SignalInfo, ...] = ()
+N_STATE = 0
+
+ORACLE: tuple[SignalInfo, ...] = (
+    SignalInfo("force_x", "N"), SignalInfo("force_y", "N"), SignalInfo("force_z", "N"),
+    SignalInfo("force_rate_x", "N/s"), SignalInfo("force_rate_y", "N/s"),
+    SignalInfo("force_rate_z", "N/s"),
+    SignalInfo("mass", "kg"), SignalInfo("gravity", "m/s^2"),
+)
+N_ORACLE = len(ORACLE)
+
+PARAMS_DTYPE = np.dtype([("unused", "f8")])
+"""Ideal sensing has no parameters (numpy records need one field)."""
+
+
+def pack() -> np.ndarray:
+    """The 0-d parameter record."""
+    return np.zeros((), dtype=PARAMS_DTYPE)
+
+
+@jit
+def new_work(p) -> np.ndarray:
+    """Scratch record of one run (none needed)."""
+    return np.zeros(1, dtype=PARAMS_DTYPE)
+
+
+@jit_inline
+def measure(t: float, x: np.ndarray, force: np.ndarray, force_dot: np.ndarray, p_plant, p,
+            xm: np.ndarray, oracle: np.ndarray) -> None:
+    """Write the measured plant state ``xm`` (= x) and the oracle (8,) at time ``t``."""
+    for i in range(x.shape[0]):
+        xm[i] = x[i]
+    for i in range(3):
+        oracle[i] = force[i]
+        oracle[3 + i] = force_dot[i]
+    oracle[6] = p_plant["mass"]
+    oracle[7] = p_plant["gravity"]

@@ -1,0 +1,124 @@
+"""Compose a scenario's blocks into the compiled loop: pack parameters, initial states, kernel.
+
+This is the one place that maps a :class:`quadeso.scenario.Scenario` onto block modules and
+packed numbers; the kernel (:mod:`quadeso.kernel`) never reads a scenario, and a scenario never
+packs or runs anything itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import ModuleType
+
+import numpy as np
+
+from quadeso.blocks import actuation, disturbance, estimation, metrics, plant, reference, sensing
+from quadeso.blocks.estimation import EsoInit
+from quadeso.errors import ConfigError
+from quadeso.kernel.build import Composition, kernel_for
+from quadeso.scenario import Scenario
+
+BLOCK_KINDS = ("plant", "actuation", "sensing", "disturbance", "reference", "estimation",
+               "control")
+"""Order of the blocks' parameter records in every kernel call."""
+
+
+def composition(scenario: Scenario) -> Composition:
+    """Which block modules and which execution the scenario's loop uses."""
+    return Composition(plant=plant.__name__, actuation=actuation.__name__,
+                       sensing=sensing.__name__, disturbance=disturbance.__name__,
+                       reference=reference.__name__, estimation=estimation.__name__,
+                       control=scenario.controller.MODULE, metrics=metrics.__name__,
+                       sampled=scenario.sampled)
+
+
+@dataclass(frozen=True)
+class Packed:
+    """Packed numbers of one scenario, as the kernel takes them.
+
+    Attributes
+    ----------
+    params : dict
+        Block kind -> 0-d parameter record.
+    z0 : ndarray
+        Continuous state at t = 0.
+    s0 : ndarray
+        Discrete state at t = 0 (empty in continuous execution).
+    """
+
+    params: dict[str, np.ndarray]
+    z0: np.ndarray
+    s0: np.ndarray
+
+    def args(self) -> tuple[np.ndarray, ...]:
+        """Parameter records in kernel order, as 0-d records."""
+        return tuple(self.params[k][()] for k in BLOCK_KINDS)
+
+
+def pack_params(scenario: Scenario) -> dict[str, np.ndarray]:
+    """Block kind -> 0-d parameter record."""
+    return {
+        "plant": plant.pack(scenario.plant),
+        "actuation": actuation.pack(),
+        "sensing": sensing.pack(),
+        "disturbance": disturbance.pack(scenario.disturbance),
+        "reference": reference.pack(scenario.reference),
+        "estimation": estimation.pack(scenario.estimator, scenario.sample_period),
+        "control": scenario.controller.pack(scenario.plant, scenario.estimator_axes()),
+    }
+
+
+def initial_states(scenario: Scenario, kernel: ModuleType,
+                   eso0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(z0, s0) of the scenario, with ESO initial state ``eso0`` (zero if None)."""
+    x0 = plant.initial_state(scenario.initial.position, scenario.initial.yaw)
+    xa0 = actuation.initial_state()
+    xc0 = scenario.controller.initial_state(scenario)
+    xe0 = estimation.initial_state(eso0)
+    xq0 = np.zeros(metrics.N_STATE)
+    if scenario.sampled:
+        return np.concatenate([x0, xa0, xq0]), np.concatenate([xc0, xe0])
+    return np.concatenate([x0, xa0, xc0, xe0, xq0]), np.zeros(0)
+
+
+def pack(scenario: Scenario, kernel: ModuleType | None = None) -> Packed:
+    """Packed parameters and initial states of ``scenario``."""
+    kernel = kernel or kernel_for(composition(scenario))
+    params = pack_params(scenario)
+    eso0 = None
+    if scenario.estimator is not None and scenario.estimator.init is EsoInit.TRUE:
+        eso0 = _true_eso_state(scenario, kernel, params)
+    z0, s0 = initial_states(scenario, kernel, eso0)
+    return Packed(params, z0, s0)
+
+
+def _true_eso_state(scenario: Scenario, kernel: ModuleType,
+                    params: dict[str, np.ndarray]) -> np.ndarray:
+    """ESO state at the true output derivatives and true lumped disturbance at t = 0.
+
+    The lumped disturbance depends on the applied v, which depends on the estimate when the
+    ESO compensates; a few fixed-point passes settle it (one suffices with an exact model).
+    """
+    from quadeso.analysis import lumped_disturbance_at, true_output_derivatives_at
+
+    if not scenario.controller.has_linearized_input:
+        raise ConfigError(f"ESO init 'true' starts the ESO at the true lumped disturbance "
+                          f"d = y^(r) - v, which controller {scenario.label} does not define; "
+                          f"use ESO init 'zero'")
+    eso0 = np.zeros((estimation.N_AXES, estimation.MAX_ORDER))
+    axes = scenario.estimator_axes()
+    w = true_output_derivatives_at(scenario, 0.0)
+    for j in range(estimation.N_AXES):
+        if axes[j]:
+            r = estimation.RELATIVE_DEGREE[j]
+            eso0[j, :r] = w[j, :r]
+    args = tuple(params[k][()] for k in BLOCK_KINDS)
+    sig = np.zeros(kernel.N_SIG)
+    for _ in range(3):
+        z0, s0 = initial_states(scenario, kernel, eso0)
+        kernel.signals_at(0.0, z0, s0, *args, sig)
+        d = lumped_disturbance_at(scenario, 0.0, z0, s0, sig, kernel)
+        for j in range(estimation.N_AXES):
+            if axes[j]:
+                eso0[j, estimation.RELATIVE_DEGREE[j]] = d[j]
+    return eso0

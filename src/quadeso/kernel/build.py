@@ -1,0 +1,121 @@
+"""Generate, cache and load the compiled loop of one composition of blocks."""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+import quadeso
+from quadeso.kernel.template import SOURCE
+
+CACHE_ENV = "QUADESO_CACHE_DIR"
+"""Environment variable naming the folder of generated loops (and numba's cache of them)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Composition:
+    """Which block modules form the loop, and how it executes.
+
+    Attributes
+    ----------
+    plant, actuation, sensing, disturbance, reference, estimation, control, metrics : str
+        Import paths of the block modules.
+    sampled : bool
+        False: continuous execution; True: controller and estimator at their own rate.
+    """
+
+    plant: str
+    actuation: str
+    sensing: str
+    disturbance: str
+    reference: str
+    estimation: str
+    control: str
+    metrics: str
+    sampled: bool
+
+    @property
+    def description(self) -> str:
+        """One line naming the blocks and the execution."""
+        names = [m.rsplit(".", 1)[-1] for m in (self.plant, self.actuation, self.sensing,
+                                                 self.disturbance, self.reference,
+                                                 self.estimation, self.control, self.metrics)]
+        return f"{', '.join(names)}; {'sampled' if self.sampled else 'continuous'} execution"
+
+    def source(self) -> str:
+        """Python source of the loop."""
+        return SOURCE.format(description=self.description, plant=self.plant,
+                             actuation=self.actuation, sensing=self.sensing,
+                             disturbance=self.disturbance, reference=self.reference,
+                             estimation=self.estimation, control=self.control,
+                             metrics=self.metrics, sampled=self.sampled)
+
+
+def cache_dir() -> Path:
+    """Folder of generated loops: $QUADESO_CACHE_DIR, else the user's cache folder."""
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "quadeso" / "kernels"
+
+
+COMPILED_SOURCES = ("_jit.py", "dynamics.py", "params.py", "signals.py", "states.py",
+                    "status.py", "kernel/template.py", "blocks")
+"""Files and folders of the package whose code the compiled loop contains."""
+
+
+def _code_fingerprint() -> str:
+    """Hash of the compiled code's sources: any edit to them gives new kernel names."""
+    import numba
+
+    root = Path(quadeso.__file__).parent
+    digest = hashlib.sha256(f"{quadeso.__version__} {numba.__version__}".encode())
+    paths = []
+    for entry in COMPILED_SOURCES:
+        target = root / entry
+        paths += sorted(target.rglob("*.py")) if target.is_dir() else [target]
+    for path in paths:
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+_FINGERPRINT: list[str] = []
+_LOADED: dict[Composition, ModuleType] = {}
+_LOCK = threading.Lock()
+
+
+def kernel_for(comp: Composition) -> ModuleType:
+    """The loaded module of the loop of ``comp`` (generated on first use)."""
+    with _LOCK:
+        if comp in _LOADED:
+            return _LOADED[comp]
+        if not _FINGERPRINT:
+            _FINGERPRINT.append(_code_fingerprint())
+        source = comp.source()
+        digest = hashlib.sha256((_FINGERPRINT[0] + source).encode()).hexdigest()[:20]
+        control = comp.control.rsplit(".", 1)[-1]
+        name = f"quadeso_loop_{control}_{'sampled' if comp.sampled else 'continuous'}_{digest}"
+        folder = cache_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{name}.py"
+        if not path.exists():
+            # Written under a temporary name and renamed, so a reader never sees half a file.
+            fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+            with os.fdopen(fd, "w") as fh:
+                fh.write(source)
+            os.replace(tmp, path)
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        _LOADED[comp] = module
+        return module

@@ -1,0 +1,218 @@
+"""The typed scenario: which blocks, their parameters, and how the loop executes.
+
+A :class:`Scenario` is the only way into a simulation, for a single run
+(:func:`quadeso.simulate.simulate`) and for a batch (:class:`quadeso.batch.Batch`, a base
+scenario plus the fields that vary).  Every mode is an enum, every default is defined here or in
+the block's own parameter record, and every check runs when the scenario is built, before
+anything is compiled or integrated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from enum import StrEnum
+from typing import Any
+
+from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.control.dfl import FeedbackLinearization
+from quadeso.blocks.estimation import EsoSettings, check_step
+from quadeso.disturbances import Disturbance, paper_disturbance
+from quadeso.errors import ConfigError
+from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
+from quadeso.references import Reference, hover_reference
+from quadeso.validation import check_finite, check_int, check_nonnegative, check_positive
+
+
+class Execution(StrEnum):
+    """How controller and observer run against the plant."""
+
+    CONTINUOUS = "continuous"
+    """Inside every RK4 stage, as continuous-time systems (the paper's idealization)."""
+    SAMPLED = "sampled"
+    """At their own rate with zero-order hold of the command; the plant is integrated by RK4
+    between samples."""
+
+
+@dataclass(frozen=True, slots=True)
+class InitialCondition:
+    """Initial plant state; everything not named here starts at zero (Section IV).
+
+    Attributes
+    ----------
+    position : (float, float, float)
+        [x, y, z] at t = 0 [m] (paper: on the ground at the origin).
+    yaw : float
+        psi(0) [rad] (paper: pi/2).
+    thrust : float or None
+        Initial thrust zeta(0) [N] of a controller with a dynamic extension.  None means the
+        plant's hover thrust m a_g.  The paper's literal "other states were set to zero" gives
+        zeta(0) = 0, where Delta is singular: such a run stops at t = 0 and says so.
+    """
+
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw: float = math.pi / 2
+    thrust: float | None = None
+
+    def __post_init__(self) -> None:
+        try:
+            position = tuple(self.position)
+        except TypeError:
+            raise ConfigError(f"initial position must be 3 numbers [m], got "
+                              f"{self.position!r}") from None
+        if len(position) != 3:
+            raise ConfigError(f"initial position must be 3 numbers [m], got {self.position!r}")
+        object.__setattr__(self, "position", tuple(
+            check_finite(f"initial position {a}", v) for a, v in zip("xyz", position,
+                                                                     strict=True)))
+        object.__setattr__(self, "yaw", check_finite("initial yaw", self.yaw))
+        if self.thrust is not None:
+            object.__setattr__(self, "thrust", check_nonnegative("initial thrust", self.thrust,
+                                                                 unit="N"))
+
+    def thrust_for(self, plant: QuadrotorParams) -> float:
+        """zeta(0) [N] for ``plant``."""
+        return plant.hover_thrust if self.thrust is None else self.thrust
+
+
+DEFAULT_DT = 0.005
+"""Default RK4 step [s]: omega_q dt = 0.35 at the paper's bandwidth; IAE converged to ~1e-7."""
+DEFAULT_DURATION = 50.0
+"""Default duration [s]: Table II's T = 50 s, used for the hover run too (see the README)."""
+
+def whole_steps(duration: float, dt: float, what: str = "duration") -> int:
+    """duration / dt as an int; ConfigError when it is not a whole number."""
+    n = duration / dt
+    if not math.isfinite(n) or abs(n - round(n)) > 1e-9 * max(1.0, n):
+        raise ConfigError(
+            f"dt = {dt:g} s does not divide {what} = {duration:g} s ({n:.6g} steps); a "
+            f"partial last step would add error of its own. Use e.g. "
+            f"dt = {duration / max(1, math.ceil(n)):.10g} s")
+    return round(n)
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """Everything that defines one closed-loop simulation.
+
+    Attributes
+    ----------
+    controller : ControllerParams
+        The control block and its parameters (see :data:`quadeso.blocks.control.CONTROLLERS`).
+    estimator : EsoSettings or None
+        The linear ESO, or None for no estimator.
+    plant : QuadrotorParams
+        True physical parameters of the plant block.
+    reference, disturbance, initial
+        Reference block, disturbance block, initial condition.
+    duration : float
+        Simulated time T [s]; a whole number of steps ``dt``.
+    dt : float
+        RK4 step [s] (also the grid on which time series are stored).
+    record_every : int
+        Store every k-th grid point of the time series.
+    execution : Execution
+    control_rate : float or None
+        Rate of controller and observer [Hz] in sampled execution (required there, refused in
+        continuous execution); its period must be a whole number of steps dt.
+    measurement_delay : int
+        Samples by which the measurement reaches controller and observer late (sampled only).
+    """
+
+    controller: ControllerParams = field(default_factory=FeedbackLinearization)
+    estimator: EsoSettings | None = field(default_factory=EsoSettings)
+    plant: QuadrotorParams = PAPER_QUADROTOR
+    reference: Reference = field(default_factory=hover_reference)
+    disturbance: Disturbance = field(default_factory=paper_disturbance)
+    initial: InitialCondition = field(default_factory=InitialCondition)
+    duration: float = DEFAULT_DURATION
+    dt: float = DEFAULT_DT
+    record_every: int = 1
+    execution: Execution = Execution.CONTINUOUS
+    control_rate: float | None = None
+    measurement_delay: int = 0
+
+    def __post_init__(self) -> None:
+        for name, kind in (("plant", QuadrotorParams), ("reference", Reference),
+                           ("disturbance", Disturbance), ("initial", InitialCondition),
+                           ("controller", ControllerParams)):
+            if not isinstance(getattr(self, name), kind):
+                raise ConfigError(f"scenario {name} must be a {kind.__name__}, got "
+                                  f"{getattr(self, name)!r}")
+        if self.estimator is not None and not isinstance(self.estimator, EsoSettings):
+            raise ConfigError(f"scenario estimator must be an EsoSettings or None, got "
+                              f"{self.estimator!r}")
+        try:
+            object.__setattr__(self, "execution", Execution(self.execution))
+        except ValueError:
+            raise ConfigError(f"execution must be one of {[e.value for e in Execution]}, got "
+                              f"{self.execution!r}") from None
+        self.validate()
+
+    @property
+    def n_steps(self) -> int:
+        """Number of RK4 steps, duration / dt."""
+        return round(self.duration / self.dt)
+
+    @property
+    def sampled(self) -> bool:
+        """Whether controller and observer run at their own rate."""
+        return self.execution is Execution.SAMPLED
+
+    @property
+    def sample_period(self) -> float | None:
+        """Control period [s] in sampled execution, else None."""
+        return 1.0 / self.control_rate if self.sampled else None
+
+    @property
+    def steps_per_sample(self) -> int:
+        """Plant steps per control period (1 in continuous execution)."""
+        return round(self.sample_period / self.dt) if self.sampled else 1
+
+    @property
+    def label(self) -> str:
+        """Name of the controller in tables and figures."""
+        return self.controller.label
+
+    def with_(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` naming the first problem found."""
+        check_positive("duration", self.duration, unit="s")
+        check_positive("dt", self.dt, unit="s")
+        whole_steps(self.duration, self.dt)
+        check_int("record_every", self.record_every, minimum=1)
+        check_int("measurement_delay", self.measurement_delay, minimum=0)
+        if self.sampled:
+            if self.control_rate is None:
+                raise ConfigError("sampled execution needs a control_rate [Hz]")
+            check_positive("control_rate", self.control_rate, unit="Hz")
+            period = 1.0 / self.control_rate
+            n = period / self.dt
+            if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
+                raise ConfigError(
+                    f"control period 1/{self.control_rate:g} Hz = {period:g} s is not a whole "
+                    f"number of plant steps dt = {self.dt:g} s ({n:.6g}); choose dt = period/k")
+        else:
+            if self.control_rate is not None:
+                raise ConfigError("control_rate is for sampled execution; continuous "
+                                  "execution runs controller and observer at every RK4 stage")
+            if self.measurement_delay:
+                raise ConfigError("measurement_delay (in samples) needs sampled execution")
+        if self.controller.needs_estimator and self.estimator is None:
+            raise ConfigError(f"controller {self.controller.label} reads an ESO (it compensates "
+                              f"the disturbance or feeds back estimates); give an estimator")
+        if self.estimator is not None:
+            check_step(self.estimator, self.dt, self.sample_period)
+        self.controller.check(self)
+
+    def estimator_axes(self) -> tuple[bool, ...]:
+        """Which axes x, y, z, psi have an ESO."""
+        if self.estimator is None:
+            return (False,) * 4
+        return tuple(self.estimator.axis(j)[0] > 0 for j in range(4))
+
+
+SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario))
