@@ -60,7 +60,7 @@ def true_output_derivatives_at(scenario: Scenario, t: float) -> np.ndarray:
 def lumped_disturbance(scenario: Scenario, t: np.ndarray, x_plant: np.ndarray,
                        zeta: np.ndarray, xi: np.ndarray, u1_ddot: np.ndarray, u: np.ndarray,
                        force: np.ndarray, torque: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """d = [x'''', y'''', z'''', psi''] - v at each row, (n, 4).
+    """D = [x'''', y'''', z'''', psi''] - v at each row, (n, 4).
 
     Parameters are time series of length n: plant states (n, 12), dynamic extension zeta, xi
     and its input u1_ddot (n,), applied thrust and torques u (n, 4), force and torque on the
@@ -79,7 +79,7 @@ def lumped_disturbance(scenario: Scenario, t: np.ndarray, x_plant: np.ndarray,
 
 def lumped_disturbance_at(scenario: Scenario, t: float, z: np.ndarray, s: np.ndarray,
                           sig: np.ndarray, kernel: ModuleType) -> np.ndarray:
-    """d at one point of the loop, from its state (z, s) and its signals ``sig`` (N_SIG,)."""
+    """D at one point of the loop, from its state (z, s) and its signals ``sig`` (N_SIG,)."""
     x = z[:kernel.NP]
     xc = (s if kernel.SAMPLED else z)[kernel.OC:kernel.OC + kernel.NC]
     aux = sig[kernel.SIG_AUX:kernel.SIG_AUX + kernel.NAUX]

@@ -1,80 +1,404 @@
-"""Many scenarios at once: packing, validation before the kernel runs, and the parallel run."""
+"""Many scenarios at once: a base scenario plus the named fields that vary, run on all cores.
+
+A :class:`Batch` holds one validated :class:`quadeso.scenario.Scenario` and, for each varied
+field, an array whose first axis is the scenario index.  Fields are named as in the scenario
+(:data:`VARYING` lists them with their shapes, units and checks).  Every value is checked with
+the rule the single path applies, before anything runs, and an error names the scenario index
+and the field.  Records are packed a chunk at a time, so memory grows with the varied fields,
+not with whole records.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
 
 import numpy as np
 
-from quadeso import closed_loop as cl
-from quadeso.config import RK4_REAL_STABILITY_LIMIT, SimulationConfig, observer_step_error
+from quadeso import status as st
+from quadeso.blocks import estimation, plant
+from quadeso.blocks.control.dfl import Feedback, FeedbackLinearization
+from quadeso.blocks.estimation import (
+    EULER_STABILITY_LIMIT,
+    RK4_REAL_STABILITY_LIMIT,
+    Discretization,
+    EsoInit,
+)
+from quadeso.blocks.metrics import metric_values
+from quadeso.compose import BLOCK_KINDS, composition, pack
+from quadeso.design import rk4_amplification
+from quadeso.disturbances import DisturbanceEntry
 from quadeso.errors import ConfigError
-from quadeso.result import Status, metrics_from_quadrature, status_message, status_of
-from quadeso.states import AXES, N_AXES
+from quadeso.kernel.build import kernel_for
+from quadeso.result import Metrics, metrics_from_quadrature
+from quadeso.scenario import Scenario
+from quadeso.signals import MAX_TERMS
+from quadeso.status import Status, status_message, status_of
 
 
-def pack_batch(configs: Sequence[SimulationConfig]) -> np.ndarray:
-    """Pack validated configurations into a structured array of scenario records."""
-    out = np.zeros(len(configs), dtype=cl.SCENARIO_DTYPE)
-    for i, c in enumerate(configs):
-        out[i] = c.pack()
+class Rule(StrEnum):
+    """The check a varied value must pass (the same as its single-scenario check)."""
+
+    FINITE = "finite"
+    POSITIVE = "positive"
+    NONNEGATIVE = "nonnegative"
+
+
+@dataclass(frozen=True, slots=True)
+class VaryingField:
+    """One field of the scenario that a batch may vary.
+
+    Attributes
+    ----------
+    name : str
+        Dotted name in the scenario (``plant.mass``, ``estimator.omega_q``, ...).
+    shape : tuple of int
+        Shape of one scenario's value.
+    unit : str
+    rule : Rule or None
+        Elementwise check; None for fields with a list of allowed values (``choices``).
+    choices : tuple of str
+        Allowed values of an enum field.
+    description : str
+    """
+
+    name: str
+    shape: tuple[int, ...]
+    unit: str
+    rule: Rule | None
+    description: str
+    choices: tuple[str, ...] = ()
+
+
+_PLANT = tuple(VaryingField(f"plant.{n}", (), u, Rule.POSITIVE, d) for n, u, d in (
+    ("mass", "kg", "true mass"), ("ixx", "kg m^2", "true I_x"), ("iyy", "kg m^2", "true I_y"),
+    ("izz", "kg m^2", "true I_z"), ("gravity", "m/s^2", "gravitational acceleration")))
+_SIGNAL = ("amplitude", "frequency", "phase", "offset")
+
+VARYING: dict[str, VaryingField] = {f.name: f for f in (
+    *_PLANT,
+    VaryingField("controller.model", (5,), "kg, kg m^2, m/s^2", Rule.POSITIVE,
+                 "feedback linearization: model [mass, ixx, iyy, izz, gravity]"),
+    VaryingField("controller.k", (4, 4), "", Rule.FINITE,
+                 "feedback linearization: K_j per row (x, y, z: 4 entries; psi: first 2)"),
+    VaryingField("controller.g", (4,), "", Rule.FINITE, "feedback linearization: G_j"),
+    VaryingField("controller.feedback", (), "", None, "feedback linearization: feedback "
+                 "source", tuple(e.value for e in Feedback)),
+    VaryingField("estimator.omega_q", (), "rad/s", Rule.POSITIVE, "translational ESO bandwidth"),
+    VaryingField("estimator.omega_psi", (), "rad/s", Rule.POSITIVE,
+                 "yaw ESO bandwidth (needs a yaw ESO in the base)"),
+    VaryingField("disturbance.amplitude", (6, MAX_TERMS), "N, N m", Rule.FINITE,
+                 "amplitude of each sine term of each channel"),
+    VaryingField("disturbance.frequency", (6, MAX_TERMS), "rad/s", Rule.NONNEGATIVE,
+                 "frequency of each sine term"),
+    VaryingField("disturbance.phase", (6, MAX_TERMS), "rad", Rule.FINITE, "phase of each term"),
+    VaryingField("disturbance.offset", (6,), "N, N m", Rule.FINITE, "constant of each channel"),
+    VaryingField("disturbance.entry", (), "", None, "where the disturbance enters",
+                 tuple(e.value for e in DisturbanceEntry)),
+    VaryingField("reference.amplitude", (4, MAX_TERMS), "m, rad", Rule.FINITE,
+                 "amplitude of each sine term of each axis"),
+    VaryingField("reference.frequency", (4, MAX_TERMS), "rad/s", Rule.NONNEGATIVE,
+                 "frequency of each sine term"),
+    VaryingField("reference.phase", (4, MAX_TERMS), "rad", Rule.FINITE, "phase of each term"),
+    VaryingField("reference.offset", (4,), "m, rad", Rule.FINITE, "constant of each axis"),
+    VaryingField("initial.position", (3,), "m", Rule.FINITE, "position at t = 0"),
+    VaryingField("initial.yaw", (), "rad", Rule.FINITE, "heading at t = 0"),
+    VaryingField("initial.thrust", (), "N", Rule.NONNEGATIVE,
+                 "thrust zeta(0) (feedback linearization)"),
+    VaryingField("dt", (), "s", Rule.POSITIVE, "RK4 step; the duration stays the base's"),
+    VaryingField("duration", (), "s", Rule.POSITIVE, "simulated time"),
+)}
+"""Every field a batch may vary, by its name in the scenario."""
+
+DEFAULT_CHUNK = 8192
+
+
+def _fail(index: int, name: str, message: str) -> ConfigError:
+    return ConfigError(f"scenario {index}: {name} {message}")
+
+
+def _check_rule(name: str, rule: Rule, values: np.ndarray, offset: int) -> None:
+    flat = values.reshape(values.shape[0], -1)
+    bad = ~np.isfinite(flat).all(axis=1)
+    what = "must be finite"
+    if rule is Rule.POSITIVE:
+        bad |= (flat <= 0).any(axis=1)
+        what = "must be a finite number > 0"
+    elif rule is Rule.NONNEGATIVE:
+        bad |= (flat < 0).any(axis=1)
+        what = "must be a finite number >= 0"
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise _fail(i + offset, name, f"{what}, got {values[i].tolist()}")
+
+
+@dataclass(frozen=True)
+class Batch:
+    """N scenarios: one base scenario and the named fields that vary.
+
+    Attributes
+    ----------
+    base : Scenario
+    vary : mapping
+        Field name (a key of :data:`VARYING`) -> values, first axis the scenario index, then
+        the field's shape; enum fields take their string values.
+    """
+
+    base: Scenario
+    vary: Mapping[str, Any]
+    _values: dict[str, np.ndarray] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.base, Scenario):
+            raise ConfigError(f"a batch's base must be a quadeso Scenario, got "
+                              f"{type(self.base).__name__}")
+        if not isinstance(self.vary, Mapping) or not self.vary:
+            raise ConfigError("a batch needs at least one varied field: {name: values}; "
+                              f"fields: {', '.join(VARYING)}")
+        values: dict[str, np.ndarray] = {}
+        for name, raw in self.vary.items():
+            spec = VARYING.get(name)
+            if spec is None:
+                hint = ""
+                if name in ("n_steps", "feedback", "entry", "eso_order", "k", "dt_steps"):
+                    hint = " (batches vary scenario fields by name, e.g. 'duration', " \
+                           "'controller.feedback', 'disturbance.entry', 'controller.k')"
+                raise ConfigError(f"unknown batch field {name!r}{hint}; fields that can vary: "
+                                  f"{', '.join(VARYING)}")
+            try:
+                arr = np.asarray(raw, dtype=object if spec.choices else float)
+            except (TypeError, ValueError, OverflowError):
+                raise ConfigError(f"batch field {name!r} must be an array of numbers") from None
+            if arr.ndim != 1 + len(spec.shape) or arr.shape[1:] != spec.shape:
+                want = ", ".join(["N", *map(str, spec.shape)])
+                raise ConfigError(f"batch field {name!r} needs shape ({want}) for N "
+                                  f"scenarios, got {arr.shape}")
+            values[name] = arr
+        lengths = {n: a.shape[0] for n, a in values.items()}
+        if len(set(lengths.values())) != 1:
+            raise ConfigError(f"varied fields have different numbers of scenarios: {lengths}")
+        if next(iter(lengths.values())) == 0:
+            raise ConfigError("the batch is empty (varied fields have 0 scenarios)")
+        self._check_base_compatibility(values)
+        object.__setattr__(self, "_values", values)
+
+    def _check_base_compatibility(self, values: dict[str, np.ndarray]) -> None:
+        base = self.base
+        dfl = isinstance(base.controller, FeedbackLinearization)
+        for name in values:
+            if name.startswith("controller.") or name == "initial.thrust":
+                if not dfl:
+                    raise ConfigError(f"batch field {name!r} belongs to feedback "
+                                      f"linearization; the base controller is {base.label}")
+            if name.startswith("estimator.") and base.estimator is None:
+                raise ConfigError(f"batch field {name!r} needs an estimator in the base")
+            if name == "estimator.omega_psi" and base.estimator.omega_psi is None:
+                raise ConfigError("batch field 'estimator.omega_psi' needs a yaw ESO in the base "
+                                  "(EsoSettings(omega_psi=...))")
+        if base.estimator is not None and base.estimator.init is EsoInit.TRUE:
+            raise ConfigError("a batch cannot start the ESO at the true state (ESO init "
+                              "'true' depends on every varied field); use ESO init 'zero' or "
+                              "run those scenarios one by one")
+
+    @classmethod
+    def replicate(cls, base: Scenario, n: int) -> Batch:
+        """``n`` copies of ``base`` (vary them afterwards, or use to time the kernel)."""
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise ConfigError(f"a batch needs a whole number >= 1 of scenarios, got {n!r}")
+        return cls(base, {"dt": np.full(int(n), base.dt)})
+
+    def __len__(self) -> int:
+        return next(iter(self._values.values())).shape[0]
+
+    def chunk(self, start: int, stop: int) -> Chunk:
+        """Validated, packed scenarios start..stop-1."""
+        return _pack_chunk(self.base, {n: v[start:stop] for n, v in self._values.items()},
+                           start)
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Packed arrays of consecutive scenarios of a batch, in kernel argument order."""
+
+    params: dict[str, np.ndarray]
+    z0: np.ndarray
+    s0: np.ndarray
+    dt: np.ndarray
+    n_steps: np.ndarray
+    n_sub: np.ndarray
+    delay: np.ndarray
+
+
+def _pack_chunk(base: Scenario, values: dict[str, np.ndarray], offset: int) -> Chunk:
+    """Apply the varied values to the base's records, checking each as the single path does."""
+    n = next(iter(values.values())).shape[0]
+    kernel = kernel_for(composition(base))
+    packed = pack(base, kernel)
+    params = {k: np.repeat(packed.params[k][None], n, axis=0) for k in BLOCK_KINDS}
+    z0 = np.repeat(packed.z0[None], n, axis=0)
+    s0 = np.repeat(packed.s0[None], n, axis=0)
+    dt = np.full(n, base.dt)
+    duration = np.full(n, base.duration)
+
+    for name, arr in values.items():
+        spec = VARYING[name]
+        if spec.rule is not None:
+            _check_rule(name, spec.rule, arr, offset)
+        kind, _, leaf = name.partition(".")
+        if name == "dt":
+            dt = arr.astype(float)
+        elif name == "duration":
+            duration = arr.astype(float)
+        elif kind == "plant":
+            params["plant"][leaf] = arr
+        elif name == "controller.feedback":
+            params["control"]["feedback"] = _choices(name, arr, Feedback, {
+                Feedback.TRUE: 0, Feedback.NOMINAL: 1, Feedback.ESTIMATED: 2}, offset)
+        elif kind == "controller":
+            params["control"][leaf] = arr
+        elif name == "disturbance.entry":
+            params["disturbance"]["entry"] = _choices(name, arr, DisturbanceEntry, {
+                DisturbanceEntry.FORCE: 0, DisturbanceEntry.LINEARIZED_INPUT: 1}, offset)
+        elif kind in ("disturbance", "reference"):
+            params[kind][leaf] = arr
+        elif name == "initial.position":
+            z0[:, [plant.X.X, plant.X.Y, plant.X.Z]] = arr
+        elif name == "initial.yaw":
+            z0[:, plant.X.PSI] = arr
+        elif name == "initial.thrust":
+            (s0 if base.sampled else z0)[:, kernel.OC] = arr
+
+    _check_steps(base, dt, duration, offset)
+    n_steps = np.rint(duration / dt).astype(np.int64)
+    _check_disturbance_entry(params["disturbance"], offset)
+    if base.estimator is not None:
+        _apply_estimator(base, values, params["estimation"], dt, offset)
+    if isinstance(base.controller, FeedbackLinearization):
+        _check_state_feedback(base, params["control"], dt, values, offset)
+    sub = base.steps_per_sample
+    n_sub = np.full(n, sub, dtype=np.int64)
+    if base.sampled:
+        period = 1.0 / base.control_rate
+        ratio = period / dt
+        bad = np.abs(ratio - np.rint(ratio)) > 1e-9 * np.maximum(1.0, ratio)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise _fail(i + offset, "dt", f"= {dt[i]:g} s does not divide the control period "
+                                          f"{period:g} s")
+        n_sub = np.rint(ratio).astype(np.int64)
+    delay = np.full(n, base.measurement_delay, dtype=np.int64)
+    return Chunk(params, z0, s0, dt, n_steps, n_sub, delay)
+
+
+def _choices(name: str, arr: np.ndarray, enum: type[StrEnum], codes: dict,
+             offset: int) -> np.ndarray:
+    out = np.empty(arr.shape[0], dtype=np.int64)
+    for i, value in enumerate(arr):
+        try:
+            out[i] = codes[enum(value)]
+        except (ValueError, TypeError):
+            raise _fail(i + offset, name, f"must be one of {[e.value for e in enum]}, got "
+                                          f"{value!r}") from None
     return out
 
 
-def replicate(config: SimulationConfig, n: int) -> np.ndarray:
-    """``n`` copies of one scenario, to be varied field by field (e.g. ``b['plant'][:, 0]``)."""
-    if n < 1:
-        raise ConfigError(f"a batch needs at least one scenario, got n = {n}")
-    return np.repeat(config.pack()[None], n, axis=0)
+def _check_steps(base: Scenario, dt: np.ndarray, duration: np.ndarray, offset: int) -> None:
+    ratio = duration / dt
+    bad = ~np.isfinite(ratio) | (np.abs(ratio - np.rint(ratio)) > 1e-9 * np.maximum(1.0, ratio))
+    bad |= np.rint(ratio) < 1
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise _fail(i + offset, "dt", f"= {dt[i]:g} s does not divide duration = "
+                                      f"{duration[i]:g} s ({ratio[i]:.6g} steps)")
 
 
-def validate_batch(scenarios: np.ndarray, offset: int = 0) -> None:
-    """Check every scenario before the kernel runs; raise ConfigError naming the first bad index.
+def _check_disturbance_entry(p: np.ndarray, offset: int) -> None:
+    linearized = p["entry"] == 1
+    torque = (p["amplitude"][:, 3:5] != 0).any(axis=(1, 2)) | (p["offset"][:, 3:5] != 0).any(
+        axis=1)
+    bad = linearized & torque
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise _fail(i + offset, "disturbance.entry", "'linearized-input' has no channel for "
+                                                     "roll or pitch torque disturbances")
 
-    ``offset`` is added to the indices in messages (for a chunk of a larger batch).
 
-    Checks: non-finite numbers in any field, non-positive physical parameters, step or count of
-    steps not positive, ESO orders out of range, and an RK4 step at which some scenario's
-    observer would be numerically unstable (omega * dt beyond the RK4 limit).
-    """
-    if scenarios.dtype != cl.SCENARIO_DTYPE or scenarios.ndim != 1:
-        raise ConfigError("a batch must be a 1-D array of quadeso.closed_loop.SCENARIO_DTYPE")
-    n = scenarios.shape[0]
-    if n == 0:
-        raise ConfigError("the batch is empty")
-    for name in scenarios.dtype.names:
-        values = scenarios[name]
-        if values.dtype.kind == "f":
-            bad = ~np.isfinite(values.reshape(n, -1)).all(axis=1)
+def _apply_estimator(base: Scenario, values: dict[str, np.ndarray], p: np.ndarray,
+                     dt: np.ndarray, offset: int) -> None:
+    """Gains from the varied bandwidths, and the step check of the single path."""
+    eso = base.estimator
+    for name, axes, order in (("estimator.omega_q", (0, 1, 2), eso.order_q),
+                              ("estimator.omega_psi", (3,), eso.order_psi)):
+        if name not in values:
+            continue
+        omega = values[name].astype(float)
+        gains = np.array([math.comb(order, i) for i in range(1, order + 1)])
+        beta = gains[None, :] * omega[:, None] ** np.arange(1, order + 1)[None, :]
+        if not np.isfinite(beta).all():
+            i = int(np.argmax(~np.isfinite(beta).all(axis=1)))
+            raise _fail(i + offset, name, f"= {omega[i]:g} rad/s overflows the ESO gains "
+                                          f"C(n, i) omega^i")
+        for j in axes:
+            p["beta"][:, j, :order] = beta
+        if base.sampled and eso.discretization is Discretization.ZOH:
+            h = 1.0 / base.control_rate
+            for i in range(len(omega)):
+                for j in axes:
+                    ad, bd = estimation.zoh_matrices(order, estimation.RELATIVE_DEGREE[j],
+                                                     float(omega[i]), h)
+                    p["ad"][i, j, :order, :order] = ad
+                    p["bd"][i, j, :order, :] = bd
+    omega = estimation.bandwidths(p)
+    if base.sampled:
+        if eso.discretization is Discretization.EULER:
+            h = omega / base.control_rate
+            bad = (h >= EULER_STABILITY_LIMIT).any(axis=1)
             if bad.any():
                 i = int(np.argmax(bad))
-                raise ConfigError(f"scenario {i + offset}: field '{name}' has a non-finite value")
-    for name in ("plant", "model"):
-        bad = (scenarios[name] <= 0).any(axis=1)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise ConfigError(f"scenario {i + offset}: {name} parameters must be positive, got "
-                              f"{scenarios[name][i].tolist()}")
-    for check, what in ((scenarios["dt"] <= 0, "dt must be > 0"),
-                        (scenarios["n_steps"] < 1, "n_steps must be >= 1")):
-        if check.any():
-            raise ConfigError(f"scenario {int(np.argmax(check)) + offset}: {what}")
-    order = scenarios["eso_order"]
-    if ((order < 0) | (order > cl.MAX_ESO_ORDER)).any():
-        i = int(np.argmax(((order < 0) | (order > cl.MAX_ESO_ORDER)).any(axis=1)))
-        raise ConfigError(f"scenario {i + offset}: ESO order out of range 0..{cl.MAX_ESO_ORDER}")
-    # beta_1 = n omega for bandwidth-parameterized gains, so omega = beta_1 / n.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        omega = np.where(order > 0, scenarios["eso_beta"][:, :, 0] / np.maximum(order, 1), 0.0)
-    h = omega * scenarios["dt"][:, None]
+                raise _fail(i + offset, "estimator", f"bandwidth {omega[i].max():g} rad/s is "
+                                                     f"too high for the forward-Euler ESO at "
+                                                     f"{base.control_rate:g} Hz (omega h >= 2)")
+        return
+    h = omega * dt[:, None]
     bad = (h >= RK4_REAL_STABILITY_LIMIT).any(axis=1)
     if bad.any():
         i = int(np.argmax(bad))
         j = int(np.argmax(h[i]))
-        message = observer_step_error(float(scenarios["dt"][i]), float(omega[i, j]),
-                                      f"omega of axis {AXES[j]}")
+        message = estimation.observer_step_error(float(dt[i]), float(omega[i, j]),
+                                                 "omega_q" if j < 3 else "omega_psi")
         raise ConfigError(f"scenario {i + offset}: {message}")
+
+
+def _check_state_feedback(base: Scenario, p: np.ndarray, dt: np.ndarray,
+                          values: dict[str, np.ndarray], offset: int) -> None:
+    """Stable loops (26)-(27) for varied gains, and RK4 stable on them at each dt."""
+    k = p["k"]
+    n = k.shape[0]
+    rows = []
+    for j, r in enumerate((4, 4, 4, 2)):
+        comp = np.zeros((n, r, r))
+        comp[:, np.arange(r - 1), np.arange(1, r)] = 1.0
+        comp[:, r - 1, :] = -k[:, j, :r]
+        rows.append((j, np.linalg.eigvals(comp)))
+    for j, poles in rows:
+        unstable = (poles.real >= 0).any(axis=1)
+        if "controller.k" in values and unstable.any():
+            i = int(np.argmax(unstable))
+            raise _fail(i + offset, "controller.k", f"row {j} = {k[i, j].tolist()} makes the "
+                                                    f"loop unstable: closed-loop poles "
+                                                    f"{np.round(poles[i], 4).tolist()}")
+        if not base.sampled:
+            amp = rk4_amplification(poles * dt[:, None]).max(axis=1)
+            bad = amp >= 1.0
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise _fail(i + offset, "dt", f"= {dt[i]:g} s is too large for the "
+                                              f"state-feedback poles "
+                                              f"{np.round(poles[i], 3).tolist()} of axis {j}: "
+                                              f"RK4 is unstable")
 
 
 @dataclass(frozen=True)
@@ -84,13 +408,12 @@ class BatchResult:
     Attributes
     ----------
     status : ndarray of str (N,)
-        :class:`quadeso.result.Status` value of each scenario; ``"not-run"`` for scenarios an
+        :class:`quadeso.status.Status` value of each scenario; ``"not-run"`` for scenarios an
         interruption left undone.
     t_stop : ndarray (N,)
         Time each scenario reached [s].
     iae, ise, itae, effort, max_abs, rms : ndarray (N, 4)
         Metrics per scenario and axis (x, y, z, psi), over [0, t_stop].
-    z_final : ndarray (N, N_Z)
     dt : ndarray (N,)
         RK4 step of each scenario [s].
     completed : int
@@ -105,7 +428,6 @@ class BatchResult:
     effort: np.ndarray
     max_abs: np.ndarray
     rms: np.ndarray
-    z_final: np.ndarray
     dt: np.ndarray
     completed: int
 
@@ -113,6 +435,11 @@ class BatchResult:
     def ok(self) -> np.ndarray:
         """Boolean mask of scenarios that reached their final time."""
         return self.status == Status.OK.value
+
+    def metrics(self, i: int) -> Metrics:
+        """Metrics of scenario ``i`` in the form a single run reports."""
+        q = np.concatenate([self.iae[i], self.ise[i], self.itae[i], self.effort[i]])
+        return metrics_from_quadrature(q, self.max_abs[i], float(self.t_stop[i]))
 
     def failures(self) -> list[str]:
         """One message per failed scenario, naming its index, time and reason."""
@@ -124,120 +451,53 @@ class BatchResult:
         return out
 
 
-DEFAULT_CHUNK = 8192
-
-
-@dataclass(frozen=True)
-class VariedBatch:
-    """N scenarios that share a base scenario and differ in some fields.
-
-    Only the varied fields are held for all N; full records are made a chunk at a time, so a
-    Monte Carlo study of 100,000 scenarios needs memory for its parameters, not for 100,000
-    records.
-
-    Attributes
-    ----------
-    base : ndarray
-        0-d record of :data:`quadeso.closed_loop.SCENARIO_DTYPE` (``config.pack()``).
-    vary : dict
-        Field name -> array whose first axis has length N and whose other axes are the field's
-        shape, e.g. ``{"dist_phase": phases}`` with phases of shape (N, 6, MAX_TERMS).
-    """
-
-    base: np.ndarray
-    vary: dict[str, np.ndarray]
-
-    def __post_init__(self) -> None:
-        if self.base.dtype != cl.SCENARIO_DTYPE or self.base.shape != ():
-            raise ConfigError("VariedBatch.base must be one scenario record (config.pack())")
-        if not self.vary:
-            raise ConfigError("VariedBatch needs at least one varied field")
-        lengths = {}
-        for name, values in self.vary.items():
-            if name not in cl.SCENARIO_DTYPE.names:
-                raise ConfigError(f"unknown scenario field '{name}'; known: "
-                                  f"{', '.join(cl.SCENARIO_DTYPE.names)}")
-            shape = cl.SCENARIO_DTYPE[name].shape
-            values = np.asarray(values)
-            if values.ndim != 1 + len(shape) or values.shape[1:] != shape:
-                raise ConfigError(f"varied field '{name}' needs shape (N, {shape}), got "
-                                  f"{values.shape}")
-            lengths[name] = values.shape[0]
-        if len(set(lengths.values())) != 1:
-            raise ConfigError(f"varied fields have different numbers of scenarios: {lengths}")
-
-    @classmethod
-    def from_config(cls, config: SimulationConfig, **vary: np.ndarray) -> VariedBatch:
-        """The batch of ``config`` with the given fields varied."""
-        return cls(config.pack(), dict(vary))
-
-    def __len__(self) -> int:
-        return len(next(iter(self.vary.values())))
-
-    def chunk(self, start: int, stop: int) -> np.ndarray:
-        """Full records of scenarios start..stop-1."""
-        out = np.repeat(self.base[None], stop - start, axis=0)
-        for name, values in self.vary.items():
-            out[name] = values[start:stop]
-        return out
-
-
-def _chunks(scenarios: np.ndarray | VariedBatch, chunk: int):
-    n = len(scenarios)
-    for start in range(0, n, chunk):
-        stop = min(n, start + chunk)
-        block = (scenarios.chunk(start, stop) if isinstance(scenarios, VariedBatch)
-                 else scenarios[start:stop])
-        yield start, stop, block
-
-
-def run_batch(scenarios: np.ndarray | VariedBatch, *, chunk: int = DEFAULT_CHUNK,
+def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
               progress: Callable[[int, int], None] | None = None) -> BatchResult:
-    """Validate every scenario, then run them all on all cores.
+    """Validate every scenario of ``batch``, then run them all on all cores.
 
-    Memory does not grow with the number of steps: only end results are kept.  ``scenarios``
-    is an array of records or a :class:`VariedBatch`.  They run in chunks of ``chunk``;
-    ``progress(done, total)`` is called after each.  On KeyboardInterrupt the finished chunks
-    are returned (``completed`` < N, the rest "not-run").
+    Memory does not grow with the number of steps: only end results are kept.  Scenarios run
+    in chunks of ``chunk``; ``progress(done, total)`` is called after each.  On
+    KeyboardInterrupt the finished chunks are returned (``completed`` < N, the rest "not-run").
     """
-    if isinstance(scenarios, np.ndarray) and (scenarios.dtype != cl.SCENARIO_DTYPE
-                                              or scenarios.ndim != 1):
-        raise ConfigError("a batch must be a 1-D array of quadeso.closed_loop.SCENARIO_DTYPE "
-                          "or a VariedBatch")
-    n = len(scenarios)
-    if n == 0:
-        raise ConfigError("the batch is empty")
-    dt = np.zeros(n)
-    for start, stop, block in _chunks(scenarios, chunk):  # every check before any run
-        validate_batch(block, offset=start)
-        dt[start:stop] = block["dt"]
-    status = np.full(n, cl.STATUS_NOT_RUN, dtype=np.int64)
+    if not isinstance(batch, Batch):
+        raise ConfigError(f"run_batch needs a quadeso Batch, got {type(batch).__name__}")
+    if isinstance(chunk, bool) or not isinstance(chunk, int | np.integer) or chunk < 1:
+        raise ConfigError(f"chunk must be a whole number >= 1, got {chunk!r}")
+    if progress is not None and not callable(progress):
+        raise ConfigError(f"progress must be a callable (done, total), got {progress!r}")
+    n = len(batch)
+    starts = range(0, n, chunk)
+    chunks = [batch.chunk(s, min(n, s + chunk)) for s in starts[:1]]
+    for s in starts[1:]:  # every check before any run (packing the rest again when running)
+        batch.chunk(s, min(n, s + chunk))
+    kernel = kernel_for(composition(batch.base))
+    status = np.full(n, st.NOT_RUN, dtype=np.int64)
     steps = np.zeros(n, dtype=np.int64)
-    z_final = np.zeros((n, cl.N_Z))
-    max_err = np.zeros((n, N_AXES))
+    z_final = np.zeros((n, kernel.NZ))
+    s_final = np.zeros((n, kernel.NS))
+    max_err = np.zeros((n, 4))
+    dt = np.zeros(n)
     done = 0
     try:
-        for start, stop, block in _chunks(scenarios, chunk):
-            cl.integrate_batch(block, status[start:stop], steps[start:stop],
-                               z_final[start:stop], max_err[start:stop])
+        for s in starts:
+            stop = min(n, s + chunk)
+            c = chunks.pop() if chunks else batch.chunk(s, stop)
+            dt[s:stop] = c.dt
+            kernel.integrate_batch(*(c.params[k] for k in BLOCK_KINDS), c.z0, c.s0, c.dt,
+                                   c.n_steps, c.n_sub, c.delay, status[s:stop],
+                                   steps[s:stop], z_final[s:stop], s_final[s:stop],
+                                   max_err[s:stop])
             done = stop
             if progress is not None:
                 progress(done, n)
     except KeyboardInterrupt:
         pass
     t_stop = steps * dt
-    names = np.array(["not-run" if s == cl.STATUS_NOT_RUN else status_of(s).value
-                      for s in status], dtype=object)
-    q = z_final[:, cl.Z_QUAD:cl.Z_QUAD + cl.N_QUAD * N_AXES].reshape(n, cl.N_QUAD, N_AXES)
+    names = np.array(["not-run" if s == st.NOT_RUN else status_of(s).value for s in status],
+                     dtype=object)
+    q = metric_values(z_final[:, kernel.OQ:kernel.OQ + kernel.NQ])
     with np.errstate(invalid="ignore", divide="ignore"):
-        rms = np.sqrt(q[:, cl.QUAD_ISE] / t_stop[:, None])
-    return BatchResult(status=names, t_stop=t_stop, iae=q[:, cl.QUAD_IAE].copy(),
-                       ise=q[:, cl.QUAD_ISE].copy(), itae=q[:, cl.QUAD_ITAE].copy(),
-                       effort=q[:, cl.QUAD_EFFORT].copy(), max_abs=max_err, rms=rms,
-                       z_final=z_final, dt=dt, completed=done)
-
-
-def single_metrics(result: BatchResult, i: int):
-    """Metrics of scenario i in the same form a single run reports."""
-    return metrics_from_quadrature(result.z_final[i], result.max_abs[i], float(result.t_stop[i]))
-
+        rms = np.sqrt(q["ise"] / t_stop[:, None])
+    return BatchResult(status=names, t_stop=t_stop, iae=q["iae"].copy(), ise=q["ise"].copy(),
+                       itae=q["itae"].copy(), effort=q["effort"].copy(), max_abs=max_err,
+                       rms=rms, dt=dt, completed=done)

@@ -1,15 +1,14 @@
 """Side-by-side benchmark of ways to simulate the same closed loop (``quadeso bench``).
 
-Every approach integrates the paper's SF-ESO hover scenario (50 s) with quadeso's own equations:
-scipy's solve_ivp and python-control's input_output_response on :func:`closed_loop_rhs`, the
-reference engine (the RK4 driver interpreted), the compiled single run, the compiled batch, and,
-from a source checkout with gcc, the hand-written C of ``benchmarks/c``.  Each reports its IAE so
+Every approach integrates the paper's SF-ESO hover scenario (50 s) with quadeso's own composed
+loop: scipy's solve_ivp and python-control's input_output_response on the loop's right-hand
+side (what a user would write without quadeso's integrator), the reference engine (the RK4
+driver interpreted), the compiled single run and the compiled batch.  Each reports its IAE so
 that one can see they computed the same thing.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import platform
@@ -20,17 +19,17 @@ import sys
 import time
 import tracemalloc
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
-from quadeso import closed_loop as cl
-from quadeso.batch import VariedBatch, run_batch
-from quadeso.config import DEFAULT_DT
+from quadeso.batch import Batch, run_batch
+from quadeso.compose import composition, pack
+from quadeso.disturbances import no_disturbance
 from quadeso.experiments import experiment_config
+from quadeso.kernel.build import kernel_for
+from quadeso.scenario import DEFAULT_DT, Scenario
 from quadeso.signals import MAX_TERMS
 from quadeso.simulate import Engine, simulate
-from quadeso.states import N_DIST_CHANNELS
 
 IVP_RTOL = 1e-6
 IVP_ATOL = 1e-8
@@ -55,41 +54,47 @@ def _peak_numpy_bytes(fn: Callable[[], object]) -> int:
         tracemalloc.stop()
 
 
-def _python_control_run(sc_rec, duration: float, dt: float) -> float:
+class _MetricsOnly:
+    """The compiled kernel of a scenario, called directly with no time series stored."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.kernel = kernel_for(composition(scenario))
+        self.packed = pack(scenario, self.kernel)
+        k = self.kernel
+        self.empty = (np.zeros((0, k.NZ)), np.zeros((0, k.NS)), np.zeros((0, k.N_SIG)))
+
+    def __call__(self) -> float:
+        """Run once; return IAE x."""
+        sc, k, p = self.scenario, self.kernel, self.packed
+        out = k.integrate(*p.args(), p.z0, p.s0, sc.dt, sc.n_steps, sc.steps_per_sample,
+                          sc.measurement_delay, 0, *self.empty)
+        return float(out[3][k.OQ])
+
+
+def _python_control_run(scenario: Scenario) -> float:
     import control
 
-    z0 = cl.initial_z(sc_rec)
+    kernel = kernel_for(composition(scenario))
+    packed = pack(scenario, kernel)
+    args = packed.args()
 
     def update(t, z, u, params):
-        dz, _ = cl.closed_loop_rhs(t, z, sc_rec)
-        return dz
+        return kernel.rhs(t, z, *args)[0]
 
-    sys_ = control.nlsys(update, None, states=cl.N_Z, inputs=0, outputs=cl.N_Z, name="loop")
-    t = np.linspace(0.0, duration, round(duration / dt) + 1)
-    resp = control.input_output_response(sys_, t, 0, X0=z0, solve_ivp_method="RK45",
+    sys_ = control.nlsys(update, None, states=kernel.NZ, inputs=0, outputs=kernel.NZ,
+                         name="loop")
+    t = np.linspace(0.0, scenario.duration, scenario.n_steps + 1)
+    resp = control.input_output_response(sys_, t, 0, X0=packed.z0, solve_ivp_method="RK45",
                                          solve_ivp_kwargs={"rtol": IVP_RTOL, "atol": IVP_ATOL})
-    return float(resp.states[cl.Z_QUAD + cl.QUAD_IAE * 4, -1])
+    return float(resp.states[kernel.OQ, -1])
 
 
-def _load_c_reference():
-    root = Path(__file__).resolve().parents[2] / "benchmarks" / "c_reference.py"
-    if not root.exists():
-        return None, "benchmarks/c_reference.py not found (needs a source checkout)"
-    spec = importlib.util.spec_from_file_location("quadeso_c_reference", root)
-    module = importlib.util.module_from_spec(spec)
-    try:
-        spec.loader.exec_module(module)
-        module.build()
-    except Exception as err:  # gcc missing or a build failure: report, do not fail the bench
-        return None, f"C reference unavailable: {err}"
-    return module, ""
-
-
-def random_phase_batch(config, n: int, seed: int = 0) -> VariedBatch:
-    """``n`` scenarios of ``config`` whose disturbance sines get random phases."""
+def random_phase_batch(scenario: Scenario, n: int, seed: int = 0) -> Batch:
+    """``n`` scenarios of ``scenario`` whose disturbance sines get random phases."""
     rng = np.random.default_rng(seed)
-    phases = rng.uniform(0.0, 2 * np.pi, size=(n, N_DIST_CHANNELS, MAX_TERMS))
-    return VariedBatch.from_config(config, dist_phase=phases)
+    phases = rng.uniform(0.0, 2 * np.pi, size=(n, 6, MAX_TERMS))
+    return Batch(scenario, {"disturbance.phase": phases})
 
 
 MEMORY_PROBE_N = 100_000
@@ -130,42 +135,44 @@ def _process_time() -> float:
     return time.perf_counter() - start
 
 
+THROUGHPUT_N = 4000
+THROUGHPUT_DURATION = 5.0
+
+
+def _throughput(scenario: Scenario, n: int, vary: dict) -> dict:
+    batch = Batch(scenario, vary)
+    start = time.perf_counter()
+    res = run_batch(batch)
+    el = time.perf_counter() - start
+    steps = float(res.t_stop.sum() / scenario.dt)
+    return {"seconds": el, "scenario_steps_per_s": steps / el, "failed": int((~res.ok).sum()),
+            "failures": res.failures()}
+
+
 def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
                   log: Callable[[str], None] = print) -> dict:
     """Run every approach once or more and return the measurements as a dict."""
     cfg = experiment_config("hover", "sf-eso", dt=dt)
     duration, n_steps = cfg.duration, cfg.n_steps
-    sc = cfg.pack()
-    rec = sc[()]
-    empty_z, empty_sig = np.zeros((0, cl.N_Z)), np.zeros((0, cl.N_SIG))
-    iae_index = cl.Z_QUAD + cl.QUAD_IAE * 4
+    metrics_only = _MetricsOnly(cfg)
 
     log("compiling / warming up ...")
-    cl.integrate(rec, 0, empty_z, empty_sig)  # compile time is not what is measured here
-    run_batch(random_phase_batch(cfg, 4))
+    metrics_only()  # compile time is not what is measured here
+    run_batch(random_phase_batch(cfg.with_(duration=10 * dt), 4))
 
     single: dict[str, float] = {}
     iae: dict[str, float] = {}
     memory: dict[str, int] = {}
     reps = 5 if quick else 20
-    single["compiled"] = _median_time(lambda: cl.integrate(rec, 0, empty_z, empty_sig), reps)
-    iae["compiled"] = float(cl.integrate(rec, 0, empty_z, empty_sig)[3][iae_index])
+    single["compiled"] = _median_time(metrics_only, reps)
+    iae["compiled"] = metrics_only()
     single["compiled_recorded"] = _median_time(lambda: simulate(cfg), max(3, reps // 4))
     circle = experiment_config("circle", "sf-eso", dt=dt)
     single["compiled_circle"] = _median_time(lambda: simulate(circle), max(3, reps // 4))
     memory["compiled_recorded"] = _peak_numpy_bytes(lambda: simulate(cfg))
     log(f"compiled: {single['compiled'] * 1e3:.2f} ms")
 
-    c_ref, c_note = _load_c_reference()
-    if c_ref is not None:
-        single["c"] = c_ref.time_run(sc, reps)
-        iae["c"] = float(c_ref.run(sc)["z"][iae_index])
-        log(f"C: {single['c'] * 1e3:.2f} ms")
-    else:
-        log(c_note)
-
-    ref_rep = 1
-    single["reference"] = _median_time(lambda: simulate(cfg, Engine.REFERENCE), ref_rep)
+    single["reference"] = _median_time(lambda: simulate(cfg, Engine.REFERENCE), 1)
     log(f"reference: {single['reference']:.2f} s")
 
     def ivp():
@@ -174,13 +181,24 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
     single["solve_ivp"] = _median_time(ivp, 1 if quick else 3)
     iae["solve_ivp"] = ivp().metrics.iae["x"]
     log(f"solve_ivp: {single['solve_ivp']:.2f} s")
-    single["python_control"] = _median_time(lambda: _python_control_run(rec, duration, dt), 1)
-    iae["python_control"] = _python_control_run(rec, duration, dt)
+    single["python_control"] = _median_time(lambda: _python_control_run(cfg), 1)
+    iae["python_control"] = _python_control_run(cfg)
     log(f"python-control: {single['python_control']:.2f} s")
 
-    # Batches: random disturbance phases, so that no two scenarios are alike.  --quick runs
-    # each scenario for 5 s instead of 50 s; runs/s are then given per 50 s run equivalent
-    # (scenario-steps/s divided by the steps of a 50 s run).
+    # Throughput on short runs, as scenario-steps per second on all cores.
+    short = experiment_config("hover", "sf-eso", dt=dt, duration=THROUGHPUT_DURATION)
+    rng = np.random.default_rng(0)
+    n = THROUGHPUT_N
+    throughput = {
+        "random phases": _throughput(short, n, {
+            "disturbance.phase": rng.uniform(0.0, 2 * np.pi, size=(n, 6, MAX_TERMS))}),
+        "paper phases": _throughput(short, n, {"dt": np.full(n, dt)}),
+        "no disturbance": _throughput(short.with_(disturbance=no_disturbance()), n,
+                                      {"dt": np.full(n, dt)}),
+    }
+    for name, r in throughput.items():
+        log(f"throughput, {name}: {r['scenario_steps_per_s'] / 1e6:.2f} M scenario-steps/s")
+
     batch: dict[str, dict] = {}
     batch_duration = 5.0 if quick else duration
     batch_cfg = experiment_config("hover", "sf-eso", dt=dt, duration=batch_duration)
@@ -194,7 +212,7 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
                          "runs_per_s": steps_run / el / n_steps,
                          "scenario_steps_per_s": steps_run / el,
                          "failed": int((~res.ok).sum()), "failures": res.failures(),
-                         "input_bytes": int(sum(v.nbytes for v in b.vary.values()))}
+                         "input_bytes": int(sum(np.asarray(v).nbytes for v in b.vary.values()))}
         log(f"batch {n}: {el:.2f} s, {steps_run / el / 1e6:.2f} M steps/s")
         del b, res
     probe = _memory_probe(dt)
@@ -214,12 +232,12 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
         "ratio_to_compiled": {k: v / single["compiled"] for k, v in single.items()},
         "ns_per_rk4_step": {k: v / n_steps * 1e9 for k, v in single.items()},
         "iae_x": iae,
+        "throughput": throughput,
         "batch": batch,
         "batch_runs_per_s": {k: v["runs_per_s"] for k, v in batch.items()},
         "scenario_steps_per_s": {k: v["scenario_steps_per_s"] for k, v in batch.items()},
         "peak_numpy_bytes": memory,
         "max_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-        "notes": c_note,
     }
 
 
@@ -231,7 +249,6 @@ def format_table(data: dict) -> str:
     names = {"compiled": "quadeso compiled (numba), metrics only",
              "compiled_recorded": "quadeso compiled, full time series (simulate)",
              "compiled_circle": "quadeso compiled, full time series, circle experiment",
-             "c": "hand-written C, gcc -O3 (benchmarks/c)",
              "reference": "quadeso reference engine (interpreted RK4 driver)",
              "solve_ivp": f"scipy solve_ivp RK45 (rtol {IVP_RTOL:g}) on quadeso's RHS",
              "python_control": "python-control input_output_response (RK45) on quadeso's RHS"}
@@ -241,6 +258,11 @@ def format_table(data: dict) -> str:
         lines.append(f"| {names.get(k, k)} | {t} | {data['ratio_to_compiled'][k]:.1f}x | "
                      f"{data['ns_per_rk4_step'][k]:.0f} | "
                      f"{'' if iae is None else f'{iae:.6f}'} |")
+    lines += ["", f"| {THROUGHPUT_N} scenarios of {THROUGHPUT_DURATION:g} s | wall time | "
+              "scenario-steps/s | failed |", "|---|---|---|---|"]
+    for name, r in data["throughput"].items():
+        lines.append(f"| {name} | {r['seconds']:.2f} s | {r['scenario_steps_per_s'] / 1e6:.2f} M "
+                     f"| {r['failed']} |")
     lines += ["", "| batch size | s per scenario | wall time | 50 s runs/s | scenario-steps/s "
               "| failed |", "|---|---|---|---|---|---|"]
     for n, b in data["batch"].items():
@@ -249,7 +271,7 @@ def format_table(data: dict) -> str:
                      f"{b['failed']} |")
     probe = data["memory_probe"]
     lines += ["", f"Batch of {probe['n']} scenarios ({MEMORY_PROBE_DURATION:g} s each, fresh "
-              f"process, random phases as a VariedBatch): peak RSS "
+              f"process, random phases as a Batch): peak RSS "
               f"{probe['peak_rss_bytes'] / 2**20:.0f} MiB (before the batch "
               f"{probe['rss_before_batch_bytes'] / 2**20:.0f} MiB; varied fields "
               f"{probe['input_bytes'] / 2**20:.0f} MiB); "

@@ -81,8 +81,9 @@ def _add_reading_options(p: argparse.ArgumentParser) -> None:
                    help="where the disturbance enters (overrides the reading)")
     p.add_argument("--eso-init", choices=[e.value for e in EsoInit], default=None,
                    help="initial ESO state (overrides the reading)")
-    p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT,
-                   help=f"RK4 step [s] (default {DEFAULT_DT})")
+    p.add_argument("--dt", type=_number("positive"), default=None,
+                   help=f"RK4 step [s] (default {DEFAULT_DT}; with --execution sampled the "
+                        f"largest step <= {DEFAULT_DT} that divides the control period)")
     p.add_argument("--duration", type=_number("positive"), default=None,
                    help="simulated time [s] (default 50)")
     p.add_argument("--omega-q", type=_number("positive"), default=None,
@@ -101,7 +102,7 @@ def _add_reading_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--measurement-delay", type=int, default=0,
                    help="samples by which measurements arrive late (sampled; default 0)")
     p.add_argument("--eso-discretization", choices=[e.value for e in Discretization],
-                   default=Discretization.ZOH.value,
+                   default=Discretization.EULER.value,
                    help="sampled ESO: exact zero-order hold or forward Euler "
                         "(default: %(default)s)")
 
@@ -113,7 +114,8 @@ def _overrides(args: argparse.Namespace) -> dict:
         value = getattr(args, key)
         if value is not None:
             settings[key] = enum(value)
-    settings["dt"] = args.dt
+    if args.dt is not None:
+        settings["dt"] = args.dt
     if args.duration is not None:
         settings["duration"] = args.duration
     eso = {"discretization": Discretization(args.eso_discretization)}

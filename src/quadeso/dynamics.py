@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from quadeso import status
 from quadeso._jit import jit, jit_inline
 from quadeso.params import GRAVITY, IXX, IYY, IZZ, MASS
 from quadeso.states import N_AXES, N_STATES, N_TRANSLATIONAL, S
@@ -297,12 +298,10 @@ def linearizing_input(x: np.ndarray, v: np.ndarray, p: np.ndarray) -> np.ndarray
     return u
 
 
-# Reasons a run can stop, shared by every engine.
-STATUS_OK = 0
-STATUS_SINGULAR_THRUST = 1
-STATUS_SINGULAR_ROLL = 2
-STATUS_DIVERGED = 3
-STATUS_NONFINITE = 4
+# Reasons the inner loop cannot be evaluated (codes of quadeso.status).
+STATUS_OK = status.OK
+STATUS_SINGULAR_THRUST = status.SINGULAR_THRUST
+STATUS_SINGULAR_ROLL = status.SINGULAR_ROLL
 
 SINGULAR_THRUST_FRACTION = 1e-6
 """Delta is declared singular when |zeta| < this fraction of the model's hover thrust m g."""

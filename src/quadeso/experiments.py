@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
-
-from dataclasses import replace
 
 from quadeso.blocks.control import CONTROLLERS, make_controller
 from quadeso.blocks.control.dfl import Feedback
@@ -13,7 +11,7 @@ from quadeso.blocks.estimation import EsoInit
 from quadeso.disturbances import DisturbanceEntry, paper_disturbance
 from quadeso.errors import ConfigError
 from quadeso.references import circle_reference, hover_reference
-from quadeso.scenario import SCENARIO_FIELDS, Scenario
+from quadeso.scenario import SCENARIO_FIELDS, Scenario, default_dt
 
 
 class Experiment(StrEnum):
@@ -123,6 +121,8 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
         raise ConfigError(f"unknown option {', '.join(map(repr, unknown))} for controller "
                           f"{controller!r}; its options: {', '.join(preset.options)}; scenario "
                           f"fields: {', '.join(SCENARIO_FIELDS)}")
+    if "dt" not in settings and settings.get("control_rate") is not None:
+        settings["dt"] = default_dt(settings["control_rate"])
     ctrl, estimator = make_controller(controller, **options)
     if "estimator" in settings:
         estimator = settings.pop("estimator")

@@ -1,8 +1,8 @@
 """The linear ESO (17)-(18) as a stand-alone observer with its state outside the object.
 
 Use it to study or deploy the observer on its own (for example in a discrete-time loop on
-hardware); the closed-loop simulator integrates the same equations inside its compiled core
-(``quadeso.closed_loop``), and a test checks that the two agree.
+hardware); the closed-loop simulator integrates the same equations in its estimation block
+(``quadeso.blocks.estimation``), and a test checks that the two agree.
 
     eso = LinearESO(order=5, relative_degree=4, omega=70.0)
     state = eso.init(y0=0.0)
@@ -18,9 +18,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.linalg import expm
-
-from quadeso.design import eso_error_matrix, eso_gains
+from quadeso.blocks.estimation import continuous_matrices, zoh_matrices
+from quadeso.design import eso_gains
 from quadeso.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -59,12 +58,7 @@ class LinearESO:
     @property
     def matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """(A, B) of xhat' = A xhat + B [y, v]."""
-        n, r = self.order, self.relative_degree
-        a = eso_error_matrix(self.beta)
-        b = np.zeros((n, 2))
-        b[:, 0] = self.beta
-        b[r - 1, 1] = 1.0
-        return a, b
+        return continuous_matrices(self.order, self.relative_degree, self.omega)
 
     def as_statespace(self) -> control.StateSpace:
         """The observer as a python-control system, inputs [y, v], outputs all estimates."""
@@ -102,13 +96,8 @@ class LinearESO:
         """Exact zero-order-hold discretization at sample time ``dt`` [s]."""
         if not dt > 0:
             raise ConfigError(f"sample time dt must be > 0, got {dt}")
-        a, b = self.matrices
-        n = self.order
-        block = np.zeros((n + 2, n + 2))
-        block[:n, :n] = a * dt
-        block[:n, n:] = b * dt
-        phi = expm(block)
-        return DiscreteESO(self, dt, phi[:n, :n], phi[:n, n:])
+        ad, bd = zoh_matrices(self.order, self.relative_degree, self.omega, dt)
+        return DiscreteESO(self, dt, ad, bd)
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,8 @@ from quadeso.blocks import disturbance, estimation, plant, reference
 from quadeso.blocks.metrics import metric_values
 from quadeso.scenario import Scenario
 from quadeso.signal_names import SignalInfo
-from quadeso.status import Status, status_message, status_of
 from quadeso.states import AXES
+from quadeso.status import Status, status_message, status_of
 
 __all__ = ["Metrics", "SignalTable", "SimulationResult", "Status", "status_message",
            "status_of"]

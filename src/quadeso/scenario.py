@@ -80,8 +80,20 @@ DEFAULT_DT = 0.005
 DEFAULT_DURATION = 50.0
 """Default duration [s]: Table II's T = 50 s, used for the hover run too (see the README)."""
 
+def default_dt(control_rate: float | None = None) -> float:
+    """The RK4 step used when none is given [s].
+
+    DEFAULT_DT in continuous execution; in sampled execution the largest step of at most
+    DEFAULT_DT that divides the control period 1 / ``control_rate``.
+    """
+    if control_rate is None:
+        return DEFAULT_DT
+    period = 1.0 / check_positive("control_rate", control_rate, unit="Hz")
+    return period / math.ceil(period / DEFAULT_DT - 1e-9)
+
+
 def whole_steps(duration: float, dt: float, what: str = "duration") -> int:
-    """duration / dt as an int; ConfigError when it is not a whole number."""
+    """Duration / dt as an int; ConfigError when it is not a whole number."""
     n = duration / dt
     if not math.isfinite(n) or abs(n - round(n)) > 1e-9 * max(1.0, n):
         raise ConfigError(

@@ -83,7 +83,10 @@ class EsoSettings:
     init : EsoInit
         Initial state.
     discretization : Discretization
-        Used in sampled execution only.
+        Used in sampled execution only.  Forward Euler is the default: with the paper's
+        omega_q = 70 rad/s and SF-ESO, the exact ZOH form makes the sampled loop's linear
+        model unstable at 500 Hz (largest eigenvalue modulus 1.0075; stable from about
+        2 kHz), while forward Euler keeps it stable (0.9955).
     """
 
     omega_q: float = 70.0
@@ -91,7 +94,7 @@ class EsoSettings:
     omega_psi: float | None = None
     order_psi: int = 3
     init: EsoInit = EsoInit.ZERO
-    discretization: Discretization = Discretization.ZOH
+    discretization: Discretization = Discretization.EULER
 
     def __post_init__(self) -> None:
         check_positive("ESO omega_q", self.omega_q, unit="rad/s")
@@ -175,7 +178,7 @@ def pack(settings: EsoSettings | None, sample_period: float | None = None) -> np
 
 
 def bandwidths(p: np.ndarray) -> np.ndarray:
-    """omega of each axis (..., 4) from packed records (beta_1 = n omega); 0 without an ESO."""
+    """Omega of each axis (..., 4) from packed records (beta_1 = n omega); 0 without an ESO."""
     order = p["order"]
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(order > 0, p["beta"][..., 0] / np.maximum(order, 1), 0.0)

@@ -21,8 +21,8 @@ import numpy as np
 
 from quadeso._jit import jit_inline
 from quadeso.params import QuadrotorParams
-from quadeso.status import DIVERGED, OK, POSITION_LIMIT, RATE_LIMIT
 from quadeso.signal_names import SignalInfo
+from quadeso.status import DIVERGED, OK, POSITION_LIMIT, RATE_LIMIT
 
 KIND = "plant"
 NAME = "paper"

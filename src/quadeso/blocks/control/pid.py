@@ -2,14 +2,17 @@
 
 Position loop (x, y, z): PID on the position error with velocity damping and feed-forward of
 the reference acceleration gives the desired acceleration a_j = R_j'' + K_p e_j + K_i int e_j
-+ K_d e_j'.  Thrust and small-angle attitude targets then realize it: thrust
-T = m (a_z + g) / (cos phi cos theta), and for heading psi
++ K_d e_j'.  Thrust and attitude targets then realize it: the thrust is tilt-compensated,
+T = m (a_z + g) / (cos phi cos theta), and the attitude targets point the body z axis along
+f = a + g e_3 at the current heading psi (for R = Rz(psi) Ry(theta) Rx(phi)):
 
-    theta_des = (a_x cos psi + a_y sin psi) / (a_z + g),
-    phi_des   = (a_x sin psi - a_y cos psi) / (a_z + g),
+    phi_des   = asin(f_hat . (sin psi, -cos psi, 0)),
+    theta_des = atan2(f_hat . (cos psi, sin psi, 0), f_hat_z),
 
-limited to +-``max_tilt``.  Attitude loop: PD on the torques, tau = I (K_pa (eta_des - eta) -
-K_da eta'), and yaw PD with the reference's rate and acceleration fed forward.
+each limited to +-``max_tilt`` (for small angles, theta_des ~ (a_x cos psi + a_y sin psi) / g
+and phi_des ~ (a_x sin psi - a_y cos psi) / g).  Attitude loop: PD on the torques,
+tau = I (K_pa (eta_des - eta) - K_da eta'), and yaw PD with the reference's rate and
+acceleration fed forward.
 
 Tuning by bandwidth: the position loop's poles all at -omega_p (K_d = 3 omega_p,
 K_p = 3 omega_p^2, K_i = omega_p^3, so with a fast attitude loop e''' + K_d e'' + K_p e' +
@@ -18,8 +21,10 @@ damped at -omega_a and -omega_psi (K_p = omega^2, K_d = 2 omega).  On the paper'
 psi loops are exactly these linear loops; x and y are so only while the attitude loop is much
 faster than the position loop and the tilt stays small.
 
-State: the three integrals of the position error [m s].  Continuous execution integrates them
-with the plant; sampled execution advances them by forward Euler, as flight code does.
+State: the three integrals of the position error [m s]; those of x and y stop while a tilt
+target is at its limit (conditional integration, against windup).  Continuous execution
+integrates them with the plant; sampled execution advances them by forward Euler, as flight
+code does.
 """
 
 from __future__ import annotations
@@ -63,7 +68,7 @@ V_UNITS = ("m/s^2", "m/s^2", "m/s^2", "rad/s^2")
 MIN_TILT_COSINE = 0.2
 """The thrust's tilt compensation 1 / (cos phi cos theta) is limited to 1 / this."""
 MIN_VERTICAL_FRACTION = 0.1
-"""a_z + g is kept >= this fraction of g when it divides the attitude targets."""
+"""f_z = a_z + g is kept >= this fraction of g when it sets the attitude targets."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,7 +85,8 @@ class CascadedPID(ControllerParams):
     yaw_bandwidth : float
         omega_psi [rad/s].
     max_tilt : float
-        Limit of the roll and pitch targets [rad].
+        Limit of the roll and pitch targets [rad].  The paper's disturbance (31) needs about
+        50 degrees of tilt to be balanced on 0.6 kg, hence the default of 1.2 rad.
     feedforward : bool
         Feed the reference's acceleration (and yaw rate and acceleration) forward.
     model : QuadrotorParams or None
@@ -89,10 +95,10 @@ class CascadedPID(ControllerParams):
 
     MODULE: ClassVar[str] = __name__
 
-    position_bandwidth: float = 1.5
-    attitude_bandwidth: float = 15.0
+    position_bandwidth: float = 3.0
+    attitude_bandwidth: float = 20.0
     yaw_bandwidth: float = 3.0
-    max_tilt: float = 0.6
+    max_tilt: float = 1.2
     feedforward: bool = True
     model: QuadrotorParams | None = None
 
@@ -177,12 +183,19 @@ def output(t: float, xc: np.ndarray, xm: np.ndarray, oracle: np.ndarray, w_hat: 
         v[j] = a
     phi, theta, psi = xm[6], xm[8], xm[10]
     g = p["gravity"]
-    vertical = max(v[2] + g, MIN_VERTICAL_FRACTION * g)
     tilt_cos = max(math.cos(phi) * math.cos(theta), MIN_TILT_COSINE)
     cmd[0] = p["mass"] * (v[2] + g) / tilt_cos
+    fz = max(v[2] + g, MIN_VERTICAL_FRACTION * g)
+    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + fz * fz)
     sp, cp = math.sin(psi), math.cos(psi)
-    theta_des = _clip((v[0] * cp + v[1] * sp) / vertical, p["max_tilt"])
-    phi_des = _clip((v[0] * sp - v[1] * cp) / vertical, p["max_tilt"])
+    theta_raw = math.atan2(v[0] * cp + v[1] * sp, fz)
+    phi_raw = math.asin((v[0] * sp - v[1] * cp) / norm)
+    theta_des = _clip(theta_raw, p["max_tilt"])
+    phi_des = _clip(phi_raw, p["max_tilt"])
+    if theta_des != theta_raw or phi_des != phi_raw:
+        # Conditional integration: no windup of x, y while the tilt limit holds.
+        err[0] = 0.0
+        err[1] = 0.0
     aux[0] = phi_des
     aux[1] = theta_des
     cmd[1] = p["ixx"] * (p["kp_att"] * (phi_des - phi) - p["kd_att"] * xm[7])
