@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from quadeso.config import SimulationConfig
+from quadeso.scenario import Scenario
 
 
 @pytest.fixture
@@ -23,4 +23,4 @@ def random_state(rng, thrust=5.0):
 
 @pytest.fixture
 def short_config():
-    return SimulationConfig(duration=2.0)
+    return Scenario(duration=2.0)

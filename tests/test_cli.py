@@ -20,9 +20,16 @@ def run_cli(*args):
     (["--dt", "0"], "--dt"),
     (["--dt", "0.05"], "dt = 0.05 s is too large"),
     (["--duration", "-1"], "--duration"),
-    (["--controller", "pid"], "--controller"),
+    (["--controller", "lqr"], "--controller"),
     (["--feedback", "oracle"], "--feedback"),
     (["--duration", "10", "--dt", "0.003"], "does not divide"),
+    (["--execution", "sampled"], "needs a control_rate"),
+    (["--execution", "sampled", "--control-rate", "300", "--dt", "0.001"],
+     "not a whole number of plant steps"),
+    (["--control-rate", "500"], "control_rate is for sampled execution"),
+    (["--controller", "pid", "--feedback", "true"], "no option 'feedback'"),
+    (["--execution", "sampled", "--control-rate", "500", "--measurement-delay", "-1"],
+     "measurement_delay must be >= 0"),
 ])
 def test_bad_arguments_give_one_line_and_exit_2(args, needle):
     p = run_cli("simulate", *args)
@@ -64,7 +71,8 @@ def test_reproduce_writes_tables_and_figures(tmp_path, capsys):
                  "hover_sf-eso.csv", "circle_sf.csv"):
         assert (tmp_path / name).stat().st_size > 1000
     header = (tmp_path / "hover_sf.csv").read_text().splitlines()[0]
-    assert header.startswith("t [s],x [m]")
+    assert header.startswith("t [s],plant.x [m],plant.vx [m/s]")
+    assert "analysis.d_true_x" in header and "estimation.d_hat_z" in header
 
 
 def test_simulate_out_writes_series_and_figures(tmp_path, capsys):
@@ -75,6 +83,18 @@ def test_simulate_out_writes_series_and_figures(tmp_path, capsys):
     assert len(rows) == 1 + 2 / 0.005 + 1  # header + every grid point from 0 to 2 s
     assert (tmp_path / "circle_sf-eso_time.png").stat().st_size > 1000
     assert (tmp_path / "circle_sf-eso_eso.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("experiment", ["hover", "circle"])
+@pytest.mark.parametrize("extra", [[], ["--execution", "sampled", "--control-rate", "500"]])
+@pytest.mark.parametrize("controller", ["pid", "sf-eso"])
+def test_every_controller_runs_continuous_and_sampled(experiment, extra, controller, capsys):
+    code = main(["simulate", "--experiment", experiment, "--controller", controller,
+                 "--duration", "4", "--json", *extra])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert data["status"] == "ok"
+    assert all(v > 0 for v in data["iae"].values())
 
 
 def test_interpretation_table_covers_every_reading_and_the_singular_one():

@@ -6,21 +6,20 @@ import control
 import numpy as np
 import pytest
 
-from quadeso import closed_loop as cl
 from quadeso import dynamics as dyn
-from quadeso.config import (
-    Controller,
-    EsoSettings,
-    Feedback,
-    InitialCondition,
-    SimulationConfig,
-)
+from quadeso import status as st
+from quadeso.analysis import extended_state
+from quadeso.blocks.estimation import EsoSettings
+from quadeso.blocks.plant import X
+from quadeso.compose import composition, pack
 from quadeso.disturbances import no_disturbance
 from quadeso.experiments import experiment_config
+from quadeso.kernel.build import kernel_for
 from quadeso.references import circle_reference
-from quadeso.result import Status
+from quadeso.scenario import InitialCondition
 from quadeso.simulate import Engine, simulate
-from quadeso.states import AXES, S
+from quadeso.states import AXES
+from quadeso.status import Status
 
 
 @pytest.mark.parametrize("controller", ["sf", "sf-eso"])
@@ -36,20 +35,21 @@ def test_undisturbed_hover_iae_is_the_linear_loops(controller):
 
 def test_feedback_linearized_plant_is_a_chain_of_integrators():
     """With T = 0, q'''' (differentiated numerically from the state) equals v along a circle."""
-    cfg = SimulationConfig(controller=Controller.SF, feedback=Feedback.NOMINAL,
-                           reference=circle_reference(radius=3.0, frequency=0.8),
-                           disturbance=no_disturbance(), duration=4.0, dt=1e-3,
-                           initial=InitialCondition(yaw=1.0))
+    cfg = experiment_config("circle", "sf", feedback="nominal",
+                            reference=circle_reference(radius=3.0, frequency=0.8),
+                            disturbance=no_disturbance(), duration=4.0, dt=1e-3,
+                            initial=InitialCondition(yaw=1.0))
     r = simulate(cfg)
     assert r.ok
     p = cfg.plant.to_array()
+    x_ext = extended_state(r.states, r.signals["control.zeta"], r.signals["control.xi"])
     third = np.array([dyn.translational_derivatives(x, np.zeros(3), np.zeros(3), p)[:, 3]
-                      for x in r.states])
+                      for x in x_ext])
     snap = (third[2:] - third[:-2]) / (2 * cfg.dt)
     v = r.v[1:-1, :3]
     assert np.max(np.abs(v)) > 1.0  # a non-trivial trajectory
     np.testing.assert_allclose(snap, v, atol=2e-4 * np.max(np.abs(v)))
-    psi_acc = (r.states[2:, S.DPSI] - r.states[:-2, S.DPSI]) / (2 * cfg.dt)
+    psi_acc = (r.states[2:, X.DPSI] - r.states[:-2, X.DPSI]) / (2 * cfg.dt)
     np.testing.assert_allclose(psi_acc, r.v[1:-1, 3], atol=1e-4 * np.max(np.abs(r.v[:, 3])))
     # and the true lumped disturbance the core reports is zero to rounding
     assert np.max(np.abs(r.d_true)) < 1e-8 * np.max(np.abs(r.v))
@@ -88,8 +88,8 @@ def test_compiled_equals_reference_engine():
     cfg = experiment_config("circle", "sf-eso", duration=1.0, eso=EsoSettings(omega_psi=10.0))
     a = simulate(cfg, Engine.COMPILED)
     b = simulate(cfg, Engine.REFERENCE)
-    np.testing.assert_allclose(a.z, b.z, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(a.signals, b.signals, rtol=1e-9, atol=1e-9)
+    assert a.signals.names == b.signals.names
+    np.testing.assert_allclose(a.signals.data, b.signals.data, rtol=1e-9, atol=1e-9)
 
 
 def test_sf_eso_beats_sf_on_hover_and_leaves_yaw_alone():
@@ -119,14 +119,19 @@ def test_zero_initial_thrust_stops_at_t0_with_the_reason(engine):
     assert r.t_stop == 0.0
     assert "t = 0" in r.message and "thrust" in r.message
     assert np.all(np.isfinite(r.states))
+    assert r.metrics.iae["x"] == 0.0
 
 
 def test_roll_singularity_is_reported():
-    cfg = experiment_config("hover", "sf", initial=InitialCondition(), duration=1.0)
-    sc = cfg.pack()
-    sc["x0"][S.PHI] = math.pi / 2
-    code, steps, *_ = cl.integrate(sc[()], 0, np.zeros((0, cl.N_Z)), np.zeros((0, cl.N_SIG)))
-    assert code == dyn.STATUS_SINGULAR_ROLL and steps == 0
+    cfg = experiment_config("hover", "sf", duration=1.0)
+    kernel = kernel_for(composition(cfg))
+    p = pack(cfg, kernel)
+    z0 = p.z0.copy()
+    z0[X.PHI] = math.pi / 2
+    code, steps, *_ = kernel.integrate(*p.args(), z0, p.s0, cfg.dt, cfg.n_steps, 1, 0, 0,
+                                       np.zeros((0, kernel.NZ)), np.zeros((0, kernel.NS)),
+                                       np.zeros((0, kernel.N_SIG)))
+    assert code == st.SINGULAR_ROLL and steps == 0
 
 
 def test_divergence_stops_the_run_and_keeps_what_was_reached():
@@ -138,7 +143,7 @@ def test_divergence_stops_the_run_and_keeps_what_was_reached():
                         Status.SINGULAR_ROLL)
     assert 0 < r.t_stop < cfg.duration
     assert "stopped at t =" in r.message
-    assert len(r.t) >= 1 and np.all(np.isfinite(r.z))
+    assert len(r.t) >= 1 and np.all(np.isfinite(r.signals.data))
     assert r.t[-1] <= r.t_stop
 
 

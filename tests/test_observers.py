@@ -6,27 +6,45 @@ import control
 import numpy as np
 import pytest
 
-from quadeso import closed_loop as cl
+from quadeso.blocks.plant import X
+from quadeso.compose import composition, pack
 from quadeso.errors import ConfigError
 from quadeso.experiments import experiment_config
+from quadeso.kernel.build import kernel_for
 from quadeso.observers import LinearESO
-from quadeso.states import OUTPUT_STATE
 
 
-def test_matches_the_closed_loop_core(rng):
+def test_matches_the_estimation_block_in_the_loop(rng):
     cfg = experiment_config("circle", "sf-eso", duration=1.0)
-    sc = cfg.pack()[()]
-    eso = LinearESO(5, 4, cfg.eso.omega_q)
-    z = cl.initial_z(sc)
-    z[cl.Z_PLANT:cl.Z_PLANT + 14] += rng.normal(size=14) * 0.1
-    z[cl.Z_ESO:cl.Z_ESO + 5] = rng.normal(size=5)
-    dz, _ = cl.closed_loop_rhs(0.3, z, sc)
-    sig = np.zeros(cl.N_SIG)
-    cl.record_signals(0.3, z, sc, sig)
-    xhat = z[cl.Z_ESO:cl.Z_ESO + 5]
-    y = z[cl.Z_PLANT + OUTPUT_STATE[0]]
-    expected = eso.derivative(xhat, y, sig[cl.SIG_V])
-    np.testing.assert_allclose(dz[cl.Z_ESO:cl.Z_ESO + 5], expected, rtol=1e-12)
+    kernel = kernel_for(composition(cfg))
+    p = pack(cfg, kernel)
+    eso = LinearESO(5, 4, cfg.estimator.omega_q)
+    z = p.z0.copy()
+    z[:kernel.NP] += rng.normal(size=kernel.NP) * 0.1
+    z[kernel.OE:kernel.OE + 5] = rng.normal(size=5)
+    dz, _ = kernel.rhs(0.3, z, *p.args())
+    sig = np.zeros(kernel.N_SIG)
+    kernel.signals_at(0.3, z, p.s0, *p.args(), sig)
+    xhat = z[kernel.OE:kernel.OE + 5]
+    expected = eso.derivative(xhat, z[X.X], sig[kernel.SIG_V])
+    np.testing.assert_allclose(dz[kernel.OE:kernel.OE + 5], expected, rtol=1e-12)
+
+
+def test_sampled_block_matches_the_discrete_observers():
+    """One sample of the estimation block equals DiscreteESO (ZOH) and an Euler step."""
+    from quadeso.blocks import estimation
+
+    h = 0.002
+    xe = np.zeros(estimation.N_STATE)
+    xe[:5] = [0.3, -0.1, 0.2, 1.5, -4.0]
+    y, v = np.array([0.5, 0, 0, 0]), np.array([2.0, 0, 0, 0])
+    eso = LinearESO(5, 4, 70.0)
+    for method, expected in (("zoh", eso.discretize(h).step(xe[:5], 0.5, 2.0)),
+                             ("euler", xe[:5] + h * eso.derivative(xe[:5], 0.5, 2.0))):
+        p = estimation.pack(estimation.EsoSettings(discretization=method), h)
+        out = xe.copy()
+        estimation.advance(out, y, v, p[()], estimation.new_work(p[()])[0])
+        np.testing.assert_allclose(out[:5], expected, rtol=1e-12, atol=1e-12)
 
 
 def test_discretization_is_exact_for_held_inputs():

@@ -118,7 +118,7 @@ def test_default_step_divides_the_control_period():
 def test_experiment_options_are_checked():
     with pytest.raises(ConfigError, match="no option 'feedback'"):
         experiment_config("hover", "pid", feedback="true")
-    with pytest.raises(ConfigError, match="unknown option 'speed'"):
+    with pytest.raises(ConfigError, match="controller 'sf' has no option 'speed'"):
         experiment_config("hover", "sf", speed=3)
     with pytest.raises(ConfigError, match="unknown controller 'lqr'"):
         experiment_config("hover", "lqr")

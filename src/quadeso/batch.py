@@ -81,7 +81,8 @@ _SIGNAL = ("amplitude", "frequency", "phase", "offset")
 VARYING: dict[str, VaryingField] = {f.name: f for f in (
     *_PLANT,
     VaryingField("controller.model", (5,), "kg, kg m^2, m/s^2", Rule.POSITIVE,
-                 "feedback linearization: model [mass, ixx, iyy, izz, gravity]"),
+                 "feedback linearization: model [mass, ixx, iyy, izz, gravity] (without it, "
+                 "the model follows a varied plant as in a single run)"),
     VaryingField("controller.k", (4, 4), "", Rule.FINITE,
                  "feedback linearization: K_j per row (x, y, z: 4 entries; psi: first 2)"),
     VaryingField("controller.g", (4,), "", Rule.FINITE, "feedback linearization: G_j"),
@@ -271,6 +272,14 @@ def _pack_chunk(base: Scenario, values: dict[str, np.ndarray], offset: int) -> C
         elif name == "initial.thrust":
             (s0 if base.sampled else z0)[:, kernel.OC] = arr
 
+    if any(name.startswith("plant.") for name in values):
+        # What the single path derives from the plant follows it: the controller's model when
+        # it has none of its own, and the hover thrust when no initial thrust is given.
+        base.controller.follow_plant(params["control"], params["plant"])
+        if (isinstance(base.controller, FeedbackLinearization) and base.initial.thrust is None
+                and "initial.thrust" not in values):
+            thrust = params["plant"]["mass"] * params["plant"]["gravity"]
+            (s0 if base.sampled else z0)[:, kernel.OC] = thrust
     _check_steps(base, dt, duration, offset)
     n_steps = np.rint(duration / dt).astype(np.int64)
     _check_disturbance_entry(params["disturbance"], offset)
@@ -336,7 +345,8 @@ def _apply_estimator(base: Scenario, values: dict[str, np.ndarray], p: np.ndarra
             continue
         omega = values[name].astype(float)
         gains = np.array([math.comb(order, i) for i in range(1, order + 1)])
-        beta = gains[None, :] * omega[:, None] ** np.arange(1, order + 1)[None, :]
+        with np.errstate(over="ignore", invalid="ignore"):
+            beta = gains[None, :] * omega[:, None] ** np.arange(1, order + 1)[None, :]
         if not np.isfinite(beta).all():
             i = int(np.argmax(~np.isfinite(beta).all(axis=1)))
             raise _fail(i + offset, name, f"= {omega[i]:g} rad/s overflows the ESO gains "

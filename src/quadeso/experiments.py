@@ -118,9 +118,10 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
     options = {k: settings.pop(k) for k in list(settings) if k in preset.options}
     unknown = sorted(set(settings) - set(SCENARIO_FIELDS))
     if unknown:
-        raise ConfigError(f"unknown option {', '.join(map(repr, unknown))} for controller "
-                          f"{controller!r}; its options: {', '.join(preset.options)}; scenario "
-                          f"fields: {', '.join(SCENARIO_FIELDS)}")
+        raise ConfigError(f"controller {controller!r} has no option "
+                          f"{', '.join(map(repr, unknown))} (its options: "
+                          f"{', '.join(preset.options)}; scenario fields: "
+                          f"{', '.join(SCENARIO_FIELDS)})")
     if "dt" not in settings and settings.get("control_rate") is not None:
         settings["dt"] = default_dt(settings["control_rate"])
     ctrl, estimator = make_controller(controller, **options)

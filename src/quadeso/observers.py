@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+
 from quadeso.blocks.estimation import continuous_matrices, zoh_matrices
 from quadeso.design import eso_gains
 from quadeso.errors import ConfigError

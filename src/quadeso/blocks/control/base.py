@@ -46,5 +46,13 @@ class ControllerParams:
         """The controller's own state at t = 0."""
         raise NotImplementedError
 
+    def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
+        """In a batch whose plant parameters vary, update the derived fields of ``records``.
+
+        ``records`` (N,) are this block's packed parameters, ``plant_records`` (N,) the plant
+        block's.  A controller whose model defaults to the plant copies them here, so that a
+        batch means what the same scenarios built one by one mean.
+        """
+
     def check(self, scenario: Scenario) -> None:
         """Raise ConfigError if the controller cannot run in ``scenario`` (e.g. its step)."""

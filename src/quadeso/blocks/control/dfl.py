@@ -154,6 +154,12 @@ class FeedbackLinearization(ControllerParams):
         """(zeta, xi) at t = 0: the scenario's initial thrust, at rest."""
         return initial_state(scenario.initial.thrust_for(scenario.plant))
 
+    def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
+        """With no model of its own, the controller's model is the (varied) plant."""
+        if self.model is None:
+            for i, name in enumerate(("mass", "ixx", "iyy", "izz", "gravity")):
+                records["model"][:, i] = plant_records[name]
+
     def check(self, scenario: Scenario) -> None:
         """Refuse an RK4 step at which a state-feedback loop (26)-(27) is unstable."""
         if scenario.sampled:

@@ -138,6 +138,12 @@ class CascadedPID(ControllerParams):
         rec["feedforward"] = int(self.feedforward)
         return rec
 
+    def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
+        """With no model of its own, the controller's mass and inertia are the plant's."""
+        if self.model is None:
+            for name in ("mass", "ixx", "iyy", "izz", "gravity"):
+                records[name] = plant_records[name]
+
     def initial_state(self, scenario: Scenario) -> np.ndarray:
         """Integrators start at zero."""
         return np.zeros(N_STATE)
