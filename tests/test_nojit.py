@@ -15,7 +15,7 @@ import json
 from quadeso.experiments import experiment_config
 from quadeso.simulate import simulate
 r = simulate(experiment_config("circle", "sf-eso", duration=0.5), "reference")
-print(json.dumps({"z": r.z[-1].tolist(), "iae": r.metrics.iae}))
+print(json.dumps({"last": r.signals.data[-1].tolist(), "iae": r.metrics.iae}))
 """
 
 
@@ -25,6 +25,6 @@ def test_interpreted_core_equals_compiled():
                        timeout=600, check=True)
     pure = json.loads(p.stdout.strip().splitlines()[-1])
     r = simulate(experiment_config("circle", "sf-eso", duration=0.5))
-    np.testing.assert_allclose(pure["z"], r.z[-1], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(pure["last"], r.signals.data[-1], rtol=1e-9, atol=1e-12)
     for a, v in pure["iae"].items():
         assert v == np.float64(r.metrics.iae[a]) or abs(v / r.metrics.iae[a] - 1) < 1e-9

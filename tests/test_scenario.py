@@ -56,8 +56,10 @@ def test_bad_times_name_the_field(name, value):
 
 
 def test_numpy_scalars_are_numbers():
-    sc = Scenario(dt=np.float32(0.005), duration=np.int64(5), record_every=np.int64(2))
-    assert sc.n_steps == 1000
+    sc = Scenario(dt=np.float64(0.005), duration=np.int64(5), record_every=np.int64(2),
+                  plant=QuadrotorParams(np.float32(0.6), 0.005796, 0.005796, 0.010296))
+    assert sc.n_steps == 1000 and type(sc.duration) is float and type(sc.record_every) is int
+    assert type(sc.plant.mass) is float
 
 
 def test_unknown_mode_names_the_choices():

@@ -61,8 +61,9 @@ def pack_params(scenario: Scenario) -> dict[str, np.ndarray]:
         "plant": plant.pack(scenario.plant),
         "actuation": actuation.pack(),
         "sensing": sensing.pack(),
-        "disturbance": disturbance.pack(scenario.disturbance),
-        "reference": reference.pack(scenario.reference),
+        "disturbance": disturbance.pack(scenario.disturbance,
+                                        scenario.controller.needs_disturbance_rate),
+        "reference": reference.pack(scenario.reference, scenario.controller.reference_order),
         "estimation": estimation.pack(scenario.estimator, scenario.sample_period),
         "control": scenario.controller.pack(scenario.plant, scenario.estimator_axes()),
     }

@@ -55,9 +55,18 @@ def thrust_direction_into(phi: float, theta: float, psi: float, r3: np.ndarray, 
     hess : ndarray, shape (3, 3, 3)
         Overwritten with ``hess[a, i, j] = d^2 r3[a] / d eta_i d eta_j`` (symmetric in i, j).
     """
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
-    sp, cp = math.sin(psi), math.cos(psi)
+    thrust_direction_trig_into(math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta),
+                               math.sin(psi), math.cos(psi), r3, jac, hess)
+
+
+@jit_inline
+def thrust_direction_trig_into(sf: float, cf: float, st: float, ct: float, sp: float,
+                               cp: float, r3: np.ndarray, jac: np.ndarray,
+                               hess: np.ndarray) -> None:
+    """Same as :func:`thrust_direction_into`, from the sines and cosines of the angles.
+
+    (sf, cf), (st, ct), (sp, cp) are sin and cos of phi, theta and psi.
+    """
     alpha = cf * st * cp + sf * sp
     beta = cf * st * sp - sf * cp
     gamma = cf * ct

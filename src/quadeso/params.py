@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
 from quadeso.errors import ConfigError
+from quadeso.validation import check_positive
 
 # Positions of the parameters in the packed float array the numerical core uses.
 MASS = 0
@@ -40,10 +40,8 @@ class QuadrotorParams:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:
-                raise ConfigError(f"quadrotor parameter '{f.name}' must be a positive finite "
-                                  f"number, got {value!r}")
+            object.__setattr__(self, f.name, check_positive(f"quadrotor parameter '{f.name}'",
+                                                            getattr(self, f.name)))
 
     @property
     def hover_thrust(self) -> float:

@@ -192,15 +192,19 @@ class Scenario:
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first problem found."""
-        check_positive("duration", self.duration, unit="s")
-        check_positive("dt", self.dt, unit="s")
+        # Numbers are stored as Python floats and ints (numpy scalars are welcome).
+        object.__setattr__(self, "duration", check_positive("duration", self.duration, unit="s"))
+        object.__setattr__(self, "dt", check_positive("dt", self.dt, unit="s"))
         whole_steps(self.duration, self.dt)
-        check_int("record_every", self.record_every, minimum=1)
-        check_int("measurement_delay", self.measurement_delay, minimum=0)
+        object.__setattr__(self, "record_every", check_int("record_every", self.record_every,
+                                                           minimum=1))
+        object.__setattr__(self, "measurement_delay", check_int(
+            "measurement_delay", self.measurement_delay, minimum=0))
         if self.sampled:
             if self.control_rate is None:
                 raise ConfigError("sampled execution needs a control_rate [Hz]")
-            check_positive("control_rate", self.control_rate, unit="Hz")
+            object.__setattr__(self, "control_rate", check_positive(
+                "control_rate", self.control_rate, unit="Hz"))
             period = 1.0 / self.control_rate
             n = period / self.dt
             if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:

@@ -13,14 +13,16 @@ sits in; :mod:`quadeso.kernel` composes the blocks of a scenario into one compil
 =============  =============================================================================
 block          interface (compiled functions)
 =============  =============================================================================
-plant          ``derivative(x, u, force, torque, p, dx)``, ``divergence(x)``
+plant          ``attitude(x, att)``, ``derivative(x, att, u, force, torque, p, dx)``,
+               ``outputs(x, y)``, ``divergence(x)``
 actuation      ``output(xa, cmd, p, u)``, ``derivative(xa, cmd, p, dxa)``
-sensing        ``measure(t, x, force, force_dot, p_plant, p, xm, oracle)``
+sensing        ``measure(t, x, att, force, force_dot, p_plant, p, xm, att_m, oracle)``
 disturbance    ``evaluate(t, x, p, work, force, torque, v_dist, force_dot)``
 reference      ``evaluate(t, p, work, ref)``
 estimation     ``output(xe, p, w_hat, d_hat, has)``, ``derivative(xe, y, v, p, dxe)``,
                ``advance(xe, y, v, p, work)``
-control        ``output(t, xc, xm, oracle, w_hat, d_hat, has, ref, v_dist, p, work, cmd, v)``,
+control        ``output(t, xc, xm, att_m, oracle, w_hat, d_hat, has, ref, v_dist, p, work,
+               cmd, v, aux)``,
                ``derivative(xc, p, work, dxc)``, ``advance(xc, p, work, h)``
 metrics        ``derivative(t, y, ref, v, dq)``
 =============  =============================================================================

@@ -41,6 +41,7 @@ PARAMS_DTYPE = np.dtype([
     ("phase", "f8", (N_CHANNELS, MAX_TERMS)),      # [rad]
     ("offset", "f8", (N_CHANNELS,)),               # [N] or [N m]
     ("entry", "i8"),                               # ENTRY_FORCE or ENTRY_LINEARIZED
+    ("rate", "i8"),                                # 1: also compute force_dot (else zero)
 ])
 
 WORK_DTYPE = np.dtype([
@@ -63,11 +64,12 @@ OUTPUT: tuple[SignalInfo, ...] = (
 )
 
 
-def pack(disturbance: Disturbance) -> np.ndarray:
-    """The 0-d parameter record of ``disturbance``."""
+def pack(disturbance: Disturbance, rate: bool = True) -> np.ndarray:
+    """The 0-d parameter record of ``disturbance``; ``rate``: whether force_dot is read."""
     rec = np.zeros((), dtype=PARAMS_DTYPE)
     rec["amplitude"], rec["frequency"], rec["phase"], rec["offset"] = disturbance.pack()
     rec["entry"] = _ENTRY_CODE[disturbance.entry]
+    rec["rate"] = int(rate)
     return rec
 
 
@@ -88,9 +90,11 @@ def _update(t: float, p, w) -> None:
         return
     sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
                     w["sin"], w["cos"])
-    for order, out in ((0, w["value"]), (1, w["rate"])):
+    eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"], w["term"],
+                            w["source"], 0, w["sin"], w["cos"], w["value"])
+    if p["rate"]:
         eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"],
-                                w["term"], w["source"], order, w["sin"], w["cos"], out)
+                                w["term"], w["source"], 1, w["sin"], w["cos"], w["rate"])
     w["time"] = t
 
 
@@ -106,7 +110,7 @@ def evaluate(t: float, x: np.ndarray, p, w, force: np.ndarray, torque: np.ndarra
     v_dist : ndarray (4,)
         Added to the linearized input of axes x, y, z, psi (zero with entry ``force``).
     force_dot : ndarray (3,)
-        Rate of ``force`` [N/s].
+        Rate of ``force`` [N/s] (zero unless the parameter ``rate`` asks for it).
     """
     _update(t, p, w)
     value, rate = w["value"], w["rate"]

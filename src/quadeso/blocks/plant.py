@@ -97,15 +97,36 @@ def initial_state(position: tuple[float, float, float], yaw: float) -> np.ndarra
     return x0
 
 
+N_ATTITUDE = 6
+"""Length of the attitude record: sin and cos of phi, theta, psi."""
+
+
 @jit_inline
-def derivative(x: np.ndarray, u: np.ndarray, force: np.ndarray, torque: np.ndarray, p,
-               dx: np.ndarray) -> None:
+def attitude(x: np.ndarray, att: np.ndarray) -> None:
+    """Write the attitude of state ``x`` as (sin phi, cos phi, sin theta, cos theta, sin psi,
+    cos psi) into ``att`` (6,).
+
+    The loop computes it once per evaluation; :func:`derivative` and an ideal sensor read it.
+    """
+    att[0] = math.sin(x[X.PHI])
+    att[1] = math.cos(x[X.PHI])
+    att[2] = math.sin(x[X.THETA])
+    att[3] = math.cos(x[X.THETA])
+    att[4] = math.sin(x[X.PSI])
+    att[5] = math.cos(x[X.PSI])
+
+
+@jit_inline
+def derivative(x: np.ndarray, att: np.ndarray, u: np.ndarray, force: np.ndarray,
+               torque: np.ndarray, p, dx: np.ndarray) -> None:
     """Write dx/dt of eqs. (1)-(6) into ``dx`` (12,).
 
     Parameters
     ----------
     x : ndarray (12,)
         State, indexed by :class:`X`.
+    att : ndarray (6,)
+        Its attitude from :func:`attitude`.
     u : ndarray (4,)
         Applied thrust [N] and torques [N m].
     force : ndarray (3,)
@@ -116,10 +137,7 @@ def derivative(x: np.ndarray, u: np.ndarray, force: np.ndarray, torque: np.ndarr
     dx : ndarray (12,)
         Overwritten.
     """
-    phi, theta, psi = x[X.PHI], x[X.THETA], x[X.PSI]
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
-    sp, cp = math.sin(psi), math.cos(psi)
+    sf, cf, st, ct, sp, cp = att[0], att[1], att[2], att[3], att[4], att[5]
     alpha = cf * st * cp + sf * sp
     beta = cf * st * sp - sf * cp
     gamma = cf * ct

@@ -1,7 +1,8 @@
 """Reference block: desired outputs R_x, R_y, R_z [m] and R_psi [rad] with exact derivatives.
 
 Each axis is a constant plus a sum of sines (:class:`quadeso.references.Reference`);
-``evaluate`` writes R_j^(k) for k = 0..4, the orders any controller may feed forward.
+``evaluate`` writes R_j^(k) for k = 0..4, the orders any controller may feed forward; those
+above the parameter ``max_order`` (what the scenario's controller reads) are written as zero.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ PARAMS_DTYPE = np.dtype([
     ("frequency", "f8", (N_AXES, MAX_TERMS)),  # [rad/s]
     ("phase", "f8", (N_AXES, MAX_TERMS)),      # [rad]
     ("offset", "f8", (N_AXES,)),               # [m] or [rad]
+    ("max_order", "i8"),                       # derivatives above it are written as zero
 ])
 
 WORK_DTYPE = np.dtype([
@@ -45,10 +47,11 @@ OUTPUT: tuple[SignalInfo, ...] = (
     SignalInfo("x", "m"), SignalInfo("y", "m"), SignalInfo("z", "m"), SignalInfo("psi", "rad"))
 
 
-def pack(reference: Reference) -> np.ndarray:
-    """The 0-d parameter record of ``reference``."""
+def pack(reference: Reference, max_order: int = MAX_ORDER) -> np.ndarray:
+    """The 0-d parameter record of ``reference``; orders above ``max_order`` are not needed."""
     rec = np.zeros((), dtype=PARAMS_DTYPE)
     rec["amplitude"], rec["frequency"], rec["phase"], rec["offset"] = reference.pack()
+    rec["max_order"] = max_order
     return rec
 
 
@@ -69,7 +72,7 @@ def evaluate(t: float, p, w, ref: np.ndarray) -> None:
         sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
                         w["sin"], w["cos"])
         value = w["value"]
-        for k in range(MAX_ORDER + 1):
+        for k in range(p["max_order"] + 1):
             eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"],
                                     w["term"], w["source"], k, w["sin"], w["cos"], value[:, k])
         w["time"] = t

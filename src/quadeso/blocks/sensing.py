@@ -1,6 +1,7 @@
 """Sensing block: what the controller and the observer are told about the plant.
 
-``ideal`` measures the full plant state exactly and at once.  It also passes the *oracle*: the
+``ideal`` measures the full plant state exactly and at once, and the attitude also as its
+rotation (sines and cosines of the Euler angles, as an attitude estimator would report it).  It also passes the *oracle*: the
 external force and its rate [N, N/s] and the true mass and gravity, which only the paper's
 ``true`` state feedback reads (it feeds back the true q'' and q''', which no real sensor gives).
 The interface admits a measured subset with noise and delay: ``measure`` writes a measured plant
@@ -44,11 +45,15 @@ def new_work(p) -> np.ndarray:
 
 
 @jit_inline
-def measure(t: float, x: np.ndarray, force: np.ndarray, force_dot: np.ndarray, p_plant, p,
-            xm: np.ndarray, oracle: np.ndarray) -> None:
-    """Write the measured plant state ``xm`` (= x) and the oracle (8,) at time ``t``."""
+def measure(t: float, x: np.ndarray, att: np.ndarray, force: np.ndarray,
+            force_dot: np.ndarray, p_plant, p, xm: np.ndarray, att_m: np.ndarray,
+            oracle: np.ndarray) -> None:
+    """Write the measurement at time ``t``: plant state ``xm`` (= x), attitude ``att_m``
+    (= att, see :func:`quadeso.blocks.plant.attitude`) and the oracle (8,)."""
     for i in range(x.shape[0]):
         xm[i] = x[i]
+    for i in range(att.shape[0]):
+        att_m[i] = att[i]
     for i in range(3):
         oracle[i] = force[i]
         oracle[3 + i] = force_dot[i]

@@ -56,13 +56,15 @@ else:
     NS = 0
 NZ = OQ + NQ
 NO = SN.N_ORACLE
-NM = NP + NO
+NT = P.N_ATTITUDE
+NM = NP + NT + NO
 NAUX = C.N_AUX
 NREF = R.MAX_ORDER + 1
 
 BUS_DTYPE = np.dtype([
     ("force", "f8", (3,)), ("torque", "f8", (3,)), ("v_dist", "f8", (4,)),
-    ("force_dot", "f8", (3,)), ("ref", "f8", (4, NREF)), ("xm", "f8", (NP,)),
+    ("force_dot", "f8", (3,)), ("ref", "f8", (4, NREF)), ("att", "f8", (P.N_ATTITUDE,)),
+    ("xm", "f8", (NP,)), ("att_m", "f8", (P.N_ATTITUDE,)),
     ("oracle", "f8", (NO,)), ("y", "f8", (4,)), ("y_true", "f8", (4,)),
     ("w_hat", "f8", (4, 4)), ("d_hat", "f8", (4,)), ("has", "f8", (4,)),
     ("cmd", "f8", (4,)), ("v", "f8", (4,)), ("aux", "f8", (NAUX,)), ("u", "f8", (4,)),
@@ -81,6 +83,13 @@ N_SIG = SIG_REF + 4
 
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)
 
+LOOP_DTYPE = np.dtype([
+    ("z", "f8", (NZ,)), ("z_next", "f8", (NZ,)), ("z_stage", "f8", (NZ,)),
+    ("k", "f8", (4, NZ)), ("s", "f8", (NS,)),
+])
+"""The integrator's own arrays, in one record: views of its fields (and their slices) carry
+no reference count, so the hot loop slices them at no cost."""
+
 
 @jit
 def new_works(pa, ps, pd, pr, pe, pc):
@@ -96,17 +105,20 @@ def rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we, wc, bus, dz):
     xa = z[OA:OA + NA]
     xc = z[OC:OC + NC]
     xe = z[OE:OE + NE]
+    P.attitude(x, bus["att"])
     D.evaluate(t, x, pd, wd, bus["force"], bus["torque"], bus["v_dist"], bus["force_dot"])
     R.evaluate(t, pr, wr, bus["ref"])
-    SN.measure(t, x, bus["force"], bus["force_dot"], pp, ps, bus["xm"], bus["oracle"])
+    SN.measure(t, x, bus["att"], bus["force"], bus["force_dot"], pp, ps, bus["xm"],
+               bus["att_m"], bus["oracle"])
     E.output(xe, pe, bus["w_hat"], bus["d_hat"], bus["has"])
-    status = C.output(t, xc, bus["xm"], bus["oracle"], bus["w_hat"], bus["d_hat"], bus["has"],
-                      bus["ref"], bus["v_dist"], pc, wc, bus["cmd"], bus["v"], bus["aux"])
+    status = C.output(t, xc, bus["xm"], bus["att_m"], bus["oracle"], bus["w_hat"],
+                      bus["d_hat"], bus["has"], bus["ref"], bus["v_dist"], pc, wc, bus["cmd"],
+                      bus["v"], bus["aux"])
     if status != st.OK:
         dz[:] = 0.0
         return status
     A.output(xa, bus["cmd"], pa, bus["u"])
-    P.derivative(x, bus["u"], bus["force"], bus["torque"], pp, dz[0:NP])
+    P.derivative(x, bus["att"], bus["u"], bus["force"], bus["torque"], pp, dz[0:NP])
     A.derivative(xa, bus["cmd"], pa, dz[OA:OA + NA])
     C.derivative(xc, pc, wc, dz[OC:OC + NC])
     P.outputs(bus["xm"], bus["y"])
@@ -121,10 +133,11 @@ def plant_rhs_into(t, z, pp, pa, pd, pr, wa, wd, wr, bus, dz):
     """Sampled execution: dz/dt of plant, actuation and metrics with the held command."""
     x = z[0:NP]
     xa = z[OA:OA + NA]
+    P.attitude(x, bus["att"])
     D.evaluate(t, x, pd, wd, bus["force"], bus["torque"], bus["v_dist"], bus["force_dot"])
     R.evaluate(t, pr, wr, bus["ref"])
     A.output(xa, bus["cmd"], pa, bus["u"])
-    P.derivative(x, bus["u"], bus["force"], bus["torque"], pp, dz[0:NP])
+    P.derivative(x, bus["att"], bus["u"], bus["force"], bus["torque"], pp, dz[0:NP])
     A.derivative(xa, bus["cmd"], pa, dz[OA:OA + NA])
     P.outputs(x, bus["y_true"])
     M.derivative(t, bus["y_true"], bus["ref"], bus["v"], dz[OQ:OQ + NQ])
@@ -135,22 +148,25 @@ def plant_rhs_into(t, z, pp, pa, pd, pr, wa, wd, wr, bus, dz):
 def sample_into(t, z, s, k, delay, h, pp, ps, pd, pr, pe, pc, ws, wd, wr, we, wc, bus, hist):
     """Sampled execution: the k-th control sample at time t; returns the status."""
     x = z[0:NP]
+    P.attitude(x, bus["att"])
     D.evaluate(t, x, pd, wd, bus["force"], bus["torque"], bus["v_dist"], bus["force_dot"])
     R.evaluate(t, pr, wr, bus["ref"])
     depth = delay + 1
     row = k % depth
-    SN.measure(t, x, bus["force"], bus["force_dot"], pp, ps, hist[row, 0:NP], hist[row, NP:NM])
+    SN.measure(t, x, bus["att"], bus["force"], bus["force_dot"], pp, ps, hist[row, 0:NP],
+               hist[row, NP:NP + NT], hist[row, NP + NT:NM])
     if k == 0:
         for i in range(1, depth):
             hist[i, :] = hist[0, :]
     use = (k + 1) % depth
     xm = hist[use, 0:NP]
-    oracle = hist[use, NP:NM]
+    att_m = hist[use, NP:NP + NT]
+    oracle = hist[use, NP + NT:NM]
     xc = s[OC:OC + NC]
     xe = s[OE:OE + NE]
     E.output(xe, pe, bus["w_hat"], bus["d_hat"], bus["has"])
-    status = C.output(t, xc, xm, oracle, bus["w_hat"], bus["d_hat"], bus["has"], bus["ref"],
-                      bus["v_dist"], pc, wc, bus["cmd"], bus["v"], bus["aux"])
+    status = C.output(t, xc, xm, att_m, oracle, bus["w_hat"], bus["d_hat"], bus["has"],
+                      bus["ref"], bus["v_dist"], pc, wc, bus["cmd"], bus["v"], bus["aux"])
     if status != st.OK:
         return status
     P.outputs(xm, bus["y"])
@@ -197,11 +213,11 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
     # The blocks' scratch arrays stay referenced by name for the whole loop: the record views
     # passed to the blocks own no memory.
     wa_b, ws_b, wd_b, wr_b, we_b, wc_b, bus_b = new_works(pa, ps, pd, pr, pe, pc)
-    z = z0.copy()
-    s = s0.copy()
-    z_next = np.empty(NZ)
-    z_stage = np.empty(NZ)
-    k = np.empty((4, NZ))
+    loop_b = np.zeros(1, dtype=LOOP_DTYPE)
+    loop = loop_b[0]
+    z, z_next, z_stage, k, s = loop["z"], loop["z_next"], loop["z_stage"], loop["k"], loop["s"]
+    z[:] = z0
+    s[:] = s0
     hist = np.zeros((delay + 1, NM))
     max_err = np.zeros(4)
     h_sample = n_sub * dt
@@ -212,37 +228,22 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
     for n in range(n_steps + 1):
         steps_done = n
         t = n * dt
-        if SAMPLED:
-            if n % n_sub == 0 and n < n_steps:
-                status = sample_into(t, z, s, k_sample, delay, h_sample, pp, ps, pd, pr, pe, pc,
-                                     ws_b[0], wd_b[0], wr_b[0], we_b[0], wc_b[0], bus_b[0],
-                                     hist)
-                k_sample += 1
-                if status != st.OK:
-                    break
-            status = plant_rhs_into(t, z, pp, pa, pd, pr, wa_b[0], wd_b[0], wr_b[0], bus_b[0],
-                                    k[0])
-        else:
-            status = rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, wa_b[0], ws_b[0], wd_b[0],
-                              wr_b[0], we_b[0], wc_b[0], bus_b[0], k[0])
-        if status != st.OK:
-            break
-        bus = bus_b[0]
-        for j in range(4):
-            e = abs(bus["ref"][j, 0] - bus["y_true"][j])
-            if e > max_err[j]:
-                max_err[j] = e
-        if stride > 0 and n % stride == 0:
-            rec_z[n_stored, :] = z
-            rec_s[n_stored, :] = s
-            store_signals(bus, rec_sig[n_stored])
-            n_stored += 1
-        if n == n_steps:
-            break
-        for stage in range(1, 4):
+        if SAMPLED and n % n_sub == 0 and n < n_steps:
+            status = sample_into(t, z, s, k_sample, delay, h_sample, pp, ps, pd, pr, pe, pc,
+                                 ws_b[0], wd_b[0], wr_b[0], we_b[0], wc_b[0], bus_b[0], hist)
+            k_sample += 1
+            if status != st.OK:
+                break
+        last = n == n_steps
+        # One call site of the right-hand side for the four RK4 stages keeps the compiled
+        # loop small: stage 0 is evaluated at (t, z), stage s at t + c_s dt, z + c_s dt k_s-1.
+        for stage in range(4):
             h = RK4_NODES[stage] * dt
-            for i in range(NZ):
-                z_stage[i] = z[i] + h * k[stage - 1, i]
+            if stage == 0:
+                z_stage[:] = z
+            else:
+                for i in range(NZ):
+                    z_stage[i] = z[i] + h * k[stage - 1, i]
             if SAMPLED:
                 status = plant_rhs_into(t + h, z_stage, pp, pa, pd, pr, wa_b[0], wd_b[0],
                                         wr_b[0], bus_b[0], k[stage])
@@ -251,7 +252,20 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
                                   wd_b[0], wr_b[0], we_b[0], wc_b[0], bus_b[0], k[stage])
             if status != st.OK:
                 break
-        if status != st.OK:
+            if stage == 0:
+                bus = bus_b[0]
+                for j in range(4):
+                    e = abs(bus["ref"][j, 0] - bus["y_true"][j])
+                    if e > max_err[j]:
+                        max_err[j] = e
+                if stride > 0 and n % stride == 0:
+                    rec_z[n_stored, :] = z
+                    rec_s[n_stored, :] = s
+                    store_signals(bus, rec_sig[n_stored])
+                    n_stored += 1
+                if last:
+                    break
+        if status != st.OK or last:
             break
         h_sixth = dt / 6.0
         for i in range(NZ):
@@ -263,7 +277,7 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
         if status != st.OK:
             break
         z[:] = z_next
-    return status, steps_done, n_stored, z.copy(), s.copy(), max_err
+    return status, steps_done, n_stored, loop_b[0]["z"].copy(), loop_b[0]["s"].copy(), max_err
 
 
 @jit_parallel

@@ -38,6 +38,16 @@ class ControllerParams:
         """Whether its per-axis command v is a linearized input (so d = y^(r) - v is defined)."""
         return False
 
+    @property
+    def reference_order(self) -> int:
+        """Highest derivative of the reference the controller reads (0..4)."""
+        return 4
+
+    @property
+    def needs_disturbance_rate(self) -> bool:
+        """Whether it reads the rate of the external force (an oracle signal)."""
+        return False
+
     def pack(self, plant: QuadrotorParams, estimator_axes: tuple[bool, ...]) -> np.ndarray:
         """The 0-d parameter record of the block module."""
         raise NotImplementedError

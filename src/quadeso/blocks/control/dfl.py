@@ -30,7 +30,7 @@ from quadeso.design import PAPER_GAINS, StateFeedbackGains, closed_loop_poles, r
 from quadeso.dynamics import (
     linearizing_input_into,
     singularity,
-    thrust_direction_into,
+    thrust_direction_trig_into,
     translational_derivatives_into,
 )
 from quadeso.errors import ConfigError
@@ -146,6 +146,16 @@ class FeedbackLinearization(ControllerParams):
         """The lumped disturbance d = y^(r) - v is defined for this controller."""
         return True
 
+    @property
+    def reference_order(self) -> int:
+        """R^(4) with reference feed-forward, else only R."""
+        return 4 if self.reference_feedforward else 0
+
+    @property
+    def needs_disturbance_rate(self) -> bool:
+        """The true third derivative that ``Feedback.TRUE`` feeds back contains the force's rate."""
+        return self.feedback is Feedback.TRUE
+
     def pack(self, plant: QuadrotorParams, estimator_axes: tuple[bool, ...]) -> np.ndarray:
         """The 0-d parameter record (see :func:`pack`)."""
         return pack(self, plant, estimator_axes)
@@ -222,9 +232,9 @@ def new_work(p) -> np.ndarray:
 
 
 @jit_inline
-def output(t: float, xc: np.ndarray, xm: np.ndarray, oracle: np.ndarray, w_hat: np.ndarray,
-           d_hat: np.ndarray, has: np.ndarray, ref: np.ndarray, v_dist: np.ndarray, p, work,
-           cmd: np.ndarray, v: np.ndarray, aux: np.ndarray) -> int:
+def output(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np.ndarray,
+           w_hat: np.ndarray, d_hat: np.ndarray, has: np.ndarray, ref: np.ndarray,
+           v_dist: np.ndarray, p, work, cmd: np.ndarray, v: np.ndarray, aux: np.ndarray) -> int:
     """Outer loop (27)/(29) and inner loop (10) at time ``t``.
 
     Parameters
@@ -233,6 +243,8 @@ def output(t: float, xc: np.ndarray, xm: np.ndarray, oracle: np.ndarray, w_hat: 
         (zeta, xi).
     xm : ndarray (12,)
         Measured plant state (:class:`quadeso.blocks.plant.X`).
+    att : ndarray (6,)
+        Measured attitude: sin and cos of phi, theta, psi.
     oracle : ndarray (8,)
         Force, force rate, true mass and gravity (read by ``Feedback.TRUE`` only).
     w_hat, d_hat, has
@@ -263,7 +275,7 @@ def output(t: float, xc: np.ndarray, xm: np.ndarray, oracle: np.ndarray, w_hat: 
     model = p["model"]
     feedback = p["feedback"]
     r3, jac, hess = work["r3"], work["jac"], work["hess"]
-    thrust_direction_into(x[S.PHI], x[S.THETA], x[S.PSI], r3, jac, hess)
+    thrust_direction_trig_into(att[0], att[1], att[2], att[3], att[4], att[5], r3, jac, hess)
 
     w = work["w"]
     if feedback == FEEDBACK_TRUE:

@@ -120,6 +120,11 @@ class CascadedPID(ControllerParams):
         """Name in tables and figures."""
         return "PID"
 
+    @property
+    def reference_order(self) -> int:
+        """R'' (and psi's rate and acceleration) with feed-forward, R and R' without."""
+        return 2 if self.feedforward else 1
+
     def gains(self) -> dict[str, float]:
         """The gains that the bandwidths give (see the module)."""
         wp, wa, wy = self.position_bandwidth, self.attitude_bandwidth, self.yaw_bandwidth
@@ -173,9 +178,9 @@ def _clip(value: float, limit: float) -> float:
 
 
 @jit_inline
-def output(t: float, xc: np.ndarray, xm: np.ndarray, oracle: np.ndarray, w_hat: np.ndarray,
-           d_hat: np.ndarray, has: np.ndarray, ref: np.ndarray, v_dist: np.ndarray, p, work,
-           cmd: np.ndarray, v: np.ndarray, aux: np.ndarray) -> int:
+def output(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np.ndarray,
+           w_hat: np.ndarray, d_hat: np.ndarray, has: np.ndarray, ref: np.ndarray,
+           v_dist: np.ndarray, p, work, cmd: np.ndarray, v: np.ndarray, aux: np.ndarray) -> int:
     """Position PID, thrust and attitude targets, attitude PD (same interface as ``dfl``)."""
     ff = p["feedforward"]
     err = work["error"]
@@ -189,11 +194,11 @@ def output(t: float, xc: np.ndarray, xm: np.ndarray, oracle: np.ndarray, w_hat: 
         v[j] = a
     phi, theta, psi = xm[6], xm[8], xm[10]
     g = p["gravity"]
-    tilt_cos = max(math.cos(phi) * math.cos(theta), MIN_TILT_COSINE)
+    tilt_cos = max(att[1] * att[3], MIN_TILT_COSINE)
     cmd[0] = p["mass"] * (v[2] + g) / tilt_cos
     fz = max(v[2] + g, MIN_VERTICAL_FRACTION * g)
     norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + fz * fz)
-    sp, cp = math.sin(psi), math.cos(psi)
+    sp, cp = att[4], att[5]
     theta_raw = math.atan2(v[0] * cp + v[1] * sp, fz)
     phi_raw = math.asin((v[0] * sp - v[1] * cp) / norm)
     theta_des = _clip(theta_raw, p["max_tilt"])
