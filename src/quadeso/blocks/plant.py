@@ -103,10 +103,10 @@ N_ATTITUDE = 6
 
 @jit_inline
 def attitude(x: np.ndarray, att: np.ndarray) -> None:
-    """Write the attitude of state ``x`` as (sin phi, cos phi, sin theta, cos theta, sin psi,
-    cos psi) into ``att`` (6,).
+    """Write the attitude of ``x``: sin and cos of phi, theta and psi, into ``att`` (6,).
 
-    The loop computes it once per evaluation; :func:`derivative` and an ideal sensor read it.
+    The order is (sin phi, cos phi, sin theta, cos theta, sin psi, cos psi).  The loop
+    computes it once per evaluation; :func:`derivative` and an ideal sensor read it.
     """
     att[0] = math.sin(x[X.PHI])
     att[1] = math.cos(x[X.PHI])

@@ -1,11 +1,12 @@
 """Sensing block: what the controller and the observer are told about the plant.
 
 ``ideal`` measures the full plant state exactly and at once, and the attitude also as its
-rotation (sines and cosines of the Euler angles, as an attitude estimator would report it).  It also passes the *oracle*: the
-external force and its rate [N, N/s] and the true mass and gravity, which only the paper's
-``true`` state feedback reads (it feeds back the true q'' and q''', which no real sensor gives).
-The interface admits a measured subset with noise and delay: ``measure`` writes a measured plant
-state ``xm``, and the loop may hand it over samples late (see :mod:`quadeso.kernel`).
+rotation (sines and cosines of the Euler angles, as an attitude estimator would report it).
+It also passes the *oracle*: the external force and its rate [N, N/s] and the true mass and
+gravity, which only the paper's ``true`` state feedback reads (it feeds back the true q'' and
+q''', which no real sensor gives).  The interface admits a measured subset with noise and
+delay: ``measure`` writes a measured plant state ``xm``, and the loop may hand it over samples
+late (see :mod:`quadeso.kernel`).
 """
 
 from __future__ import annotations
@@ -48,8 +49,10 @@ def new_work(p) -> np.ndarray:
 def measure(t: float, x: np.ndarray, att: np.ndarray, force: np.ndarray,
             force_dot: np.ndarray, p_plant, p, xm: np.ndarray, att_m: np.ndarray,
             oracle: np.ndarray) -> None:
-    """Write the measurement at time ``t``: plant state ``xm`` (= x), attitude ``att_m``
-    (= att, see :func:`quadeso.blocks.plant.attitude`) and the oracle (8,)."""
+    """Write the measurement at time ``t``: plant state, attitude and oracle.
+
+    ``xm`` = x, ``att_m`` = att (see :func:`quadeso.blocks.plant.attitude`), ``oracle`` (8,).
+    """
     for i in range(x.shape[0]):
         xm[i] = x[i]
     for i in range(att.shape[0]):
