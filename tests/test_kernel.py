@@ -1,0 +1,117 @@
+"""Composition: one generated, cached loop per composition; a new controller is one module."""
+
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from quadeso.blocks import control
+from quadeso.compose import composition
+from quadeso.disturbances import no_disturbance
+from quadeso.experiments import experiment_config
+from quadeso.kernel.build import cache_dir, kernel_for
+from quadeso.simulate import simulate
+
+HOLD_MODULE = '''
+"""A test controller: hover thrust of its model and zero torques, whatever the state."""
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from quadeso import status as st
+from quadeso._jit import jit, jit_inline
+from quadeso.blocks.control.base import ControllerParams
+from quadeso.signal_names import SignalInfo
+
+STATE = ()
+N_STATE = 0
+AUX = (SignalInfo("thrust", "N"),)
+N_AUX = 1
+V_UNITS = ("m/s^2", "m/s^2", "m/s^2", "rad/s^2")
+PARAMS_DTYPE = np.dtype([("thrust", "f8")])
+
+
+@dataclass(frozen=True, slots=True)
+class Hold(ControllerParams):
+    MODULE: ClassVar[str] = __name__
+
+    @property
+    def label(self):
+        return "HOLD"
+
+    def pack(self, plant, estimator_axes):
+        rec = np.zeros((), dtype=PARAMS_DTYPE)
+        rec["thrust"] = plant.mass * plant.gravity
+        return rec
+
+    def initial_state(self, scenario):
+        return np.zeros(0)
+
+
+@jit
+def new_work(p):
+    return np.zeros(1, dtype=PARAMS_DTYPE)
+
+
+@jit_inline
+def output(t, xc, xm, att, oracle, w_hat, d_hat, has, ref, v_dist, p, work, cmd, v, aux):
+    cmd[0] = p["thrust"]
+    for i in range(1, 4):
+        cmd[i] = 0.0
+    for i in range(4):
+        v[i] = 0.0
+    aux[0] = p["thrust"]
+    return st.OK
+
+
+@jit_inline
+def derivative(xc, p, work, dxc):
+    pass
+
+
+@jit_inline
+def advance(xc, p, work, h):
+    pass
+'''
+
+
+def test_each_composition_has_one_generated_cached_loop():
+    sc = experiment_config("hover", "sf-eso", duration=0.1)
+    k1 = kernel_for(composition(sc))
+    assert kernel_for(composition(sc)) is k1
+    assert k1.__file__.startswith(str(cache_dir()))
+    source = open(k1.__file__).read()
+    assert "import quadeso.blocks.control.dfl as C" in source and "SAMPLED = False" in source
+    sampled = sc.with_(execution="sampled", control_rate=200.0)
+    k2 = kernel_for(composition(sampled))
+    assert k2 is not k1 and k2.SAMPLED and k2.NS == k1.NC + k1.NE
+
+
+def test_a_new_controller_is_one_module_and_one_registration(tmp_path, monkeypatch):
+    (tmp_path / "hold_controller.py").write_text(textwrap.dedent(HOLD_MODULE))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import hold_controller
+
+    monkeypatch.setitem(control.CONTROLLERS, "hold", control.ControllerPreset(
+        "hold", "hover thrust, no torque", lambda **kw: (hold_controller.Hold(), None), ()))
+    r = simulate(experiment_config("hover", "hold", duration=2.0,
+                                   disturbance=no_disturbance()))
+    # Undisturbed, the craft stays at the origin: every error is the set-point offset.
+    assert r.ok and r.label == "HOLD"
+    assert r.metrics.iae["x"] == pytest.approx(1.0 * 2.0, rel=1e-12)
+    assert r.metrics.iae["z"] == pytest.approx(2.0 * 2.0, rel=1e-12)
+    assert np.all(r.signals["control.thrust"] == pytest.approx(0.6 * 9.81))
+
+    from quadeso.plots import experiment_figures
+    from quadeso.reproduce import run_paper
+
+    rep = run_paper(controllers=("sf", "hold"), duration=2.0)
+    assert set(rep.labels()) == {"SF", "HOLD"}
+    text = rep.format_tables()
+    assert "HOLD" in text and "Reduction" not in text
+    paths = experiment_figures(rep.runs, tmp_path)
+    assert {p.name for p in paths} == {"fig2_hover.png", "circle_time.png", "fig3_circle.png"}
+    sys.modules.pop("hold_controller", None)
