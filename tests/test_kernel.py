@@ -22,7 +22,7 @@ from typing import ClassVar
 import numpy as np
 
 from quadeso import status as st
-from quadeso._jit import jit, jit_inline
+from quadeso._jit import jit_inline
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.signal_names import SignalInfo
 
@@ -32,6 +32,7 @@ AUX = (SignalInfo("thrust", "N"),)
 N_AUX = 1
 V_UNITS = ("m/s^2", "m/s^2", "m/s^2", "rad/s^2")
 PARAMS_DTYPE = np.dtype([("thrust", "f8")])
+WORK_DTYPE = np.dtype([("unused", "f8")])
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,9 +52,9 @@ class Hold(ControllerParams):
         return np.zeros(0)
 
 
-@jit
-def new_work(p):
-    return np.zeros(1, dtype=PARAMS_DTYPE)
+@jit_inline
+def init_work(p, w):
+    pass
 
 
 @jit_inline

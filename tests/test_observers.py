@@ -43,7 +43,8 @@ def test_sampled_block_matches_the_discrete_observers():
                              ("euler", xe[:5] + h * eso.derivative(xe[:5], 0.5, 2.0))):
         p = estimation.pack(estimation.EsoSettings(discretization=method), h)
         out = xe.copy()
-        estimation.advance(out, y, v, p[()], estimation.new_work(p[()])[0])
+        work = np.zeros(1, dtype=estimation.WORK_DTYPE)[0]
+        estimation.advance(out, y, v, p[()], work)
         np.testing.assert_allclose(out[:5], expected, rtol=1e-12, atol=1e-12)
 
 

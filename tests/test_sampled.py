@@ -80,7 +80,7 @@ def test_sampled_eso_stability_is_what_the_linear_model_predicts(method):
 
 def test_dynamic_extension_is_integrated_exactly_over_a_sample():
     xc = np.array([5.0, 0.4])
-    work = dfl.new_work(np.zeros((), dtype=dfl.PARAMS_DTYPE)[()])[0]
+    work = np.zeros(1, dtype=dfl.WORK_DTYPE)[0]
     work["u_bar"][0] = 3.0
     h = 0.01
     dfl.advance(xc, None, work, h)

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from quadeso._jit import jit, jit_inline
+from quadeso._jit import jit_inline
 from quadeso.disturbances import Disturbance, DisturbanceEntry
 from quadeso.signal_names import SignalInfo
 from quadeso.signals import MAX_TERMS, eval_planned_sines_into, plan_sines, sine_table_into
@@ -73,14 +73,11 @@ def pack(disturbance: Disturbance, rate: bool = True) -> np.ndarray:
     return rec
 
 
-@jit
-def new_work(p) -> np.ndarray:
-    """Scratch record of one run: the sine plan of ``p`` and an empty value cache."""
-    buf = np.zeros(1, dtype=WORK_DTYPE)
-    w = buf[0]
+@jit_inline
+def init_work(p, w) -> None:
+    """Prepare the zeroed scratch record ``w`` for a run: sine plan of ``p``, empty cache."""
     w["time"] = math.nan
     plan_sines(p["amplitude"], p["frequency"], p["phase"], w["start"], w["term"], w["source"])
-    return buf
 
 
 @jit_inline
@@ -132,4 +129,4 @@ def evaluate(t: float, x: np.ndarray, p, w, force: np.ndarray, torque: np.ndarra
         v_dist[3] = value[5]
 
 
-__all__ = ["DISTURBANCE_CHANNELS", "PARAMS_DTYPE", "evaluate", "new_work", "pack"]
+__all__ = ["DISTURBANCE_CHANNELS", "PARAMS_DTYPE", "evaluate", "init_work", "pack"]

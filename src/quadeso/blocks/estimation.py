@@ -22,7 +22,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from quadeso._jit import jit, jit_inline
+from quadeso._jit import jit_inline
 from quadeso.design import eso_error_matrix, eso_gains
 from quadeso.errors import ConfigError
 from quadeso.signal_names import SignalInfo
@@ -192,10 +192,9 @@ def initial_state(values: np.ndarray | None = None) -> np.ndarray:
     return x0
 
 
-@jit
-def new_work(p) -> np.ndarray:
-    """Scratch record of one run."""
-    return np.zeros(1, dtype=WORK_DTYPE)
+@jit_inline
+def init_work(p, w) -> None:
+    """Prepare the zeroed scratch record ``w`` of WORK_DTYPE for a run (nothing to do)."""
 
 
 @jit_inline

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from quadeso._jit import jit, jit_inline
+from quadeso._jit import jit_inline
 from quadeso.references import Reference
 from quadeso.signal_names import SignalInfo
 from quadeso.signals import MAX_TERMS, eval_planned_sines_into, plan_sines, sine_table_into
@@ -55,19 +55,19 @@ def pack(reference: Reference, max_order: int = MAX_ORDER) -> np.ndarray:
     return rec
 
 
-@jit
-def new_work(p) -> np.ndarray:
-    """Scratch record of one run: the sine plan of ``p`` and an empty value cache."""
-    buf = np.zeros(1, dtype=WORK_DTYPE)
-    w = buf[0]
+@jit_inline
+def init_work(p, w) -> None:
+    """Prepare the zeroed scratch record ``w`` for a run: sine plan of ``p``, empty cache."""
     w["time"] = math.nan
     plan_sines(p["amplitude"], p["frequency"], p["phase"], w["start"], w["term"], w["source"])
-    return buf
 
 
 @jit_inline
 def evaluate(t: float, p, w, ref: np.ndarray) -> None:
-    """Write R_j^(k) at time ``t`` into ``ref`` (4, MAX_ORDER + 1)."""
+    """Write R_j^(k) at time ``t`` into ``ref`` (4, MAX_ORDER + 1) for k <= ``max_order``.
+
+    Higher orders of ``ref`` are left as they are (zero in a fresh bus).
+    """
     if w["time"] != t:
         sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
                         w["sin"], w["cos"])
@@ -78,5 +78,5 @@ def evaluate(t: float, p, w, ref: np.ndarray) -> None:
         w["time"] = t
     value = w["value"]
     for j in range(N_AXES):
-        for k in range(MAX_ORDER + 1):
+        for k in range(p["max_order"] + 1):
             ref[j, k] = value[j, k]

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadeso._jit import jit, jit_inline
+from quadeso._jit import jit_inline
 from quadeso.signal_names import SignalInfo
 
 KIND = "sensing"
@@ -39,10 +39,13 @@ def pack() -> np.ndarray:
     return np.zeros((), dtype=PARAMS_DTYPE)
 
 
-@jit
-def new_work(p) -> np.ndarray:
-    """Scratch record of one run (none needed)."""
-    return np.zeros(1, dtype=PARAMS_DTYPE)
+WORK_DTYPE = np.dtype([("unused", "f8")])
+"""Scratch of one run (none needed; numpy records need one field)."""
+
+
+@jit_inline
+def init_work(p, w) -> None:
+    """Prepare the scratch record ``w`` of WORK_DTYPE for a run (nothing to do)."""
 
 
 @jit_inline

@@ -83,19 +83,33 @@ N_SIG = SIG_REF + 4
 
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)
 
-LOOP_DTYPE = np.dtype([
-    ("z", "f8", (NZ,)), ("z_next", "f8", (NZ,)), ("z_stage", "f8", (NZ,)),
-    ("k", "f8", (4, NZ)), ("s", "f8", (NS,)),
+
+
+SCRATCH_DTYPE = np.dtype([
+    ("bus", BUS_DTYPE), ("wa", A.WORK_DTYPE), ("ws", SN.WORK_DTYPE), ("wd", D.WORK_DTYPE),
+    ("wr", R.WORK_DTYPE), ("we", E.WORK_DTYPE), ("wc", C.WORK_DTYPE),
+    ("z", "f8", (NZ,)), ("z_next", "f8", (NZ,)), ("z_stage", "f8", (NZ,)), ("k", "f8", (4, NZ)),
+    ("s", "f8", (NS,)),
 ])
-"""The integrator's own arrays, in one record: views of its fields (and their slices) carry
-no reference count, so the hot loop slices them at no cost."""
+"""All scratch memory of one run in one record: the bus, every block's work record and the
+integrator's arrays.  Being fields of one allocation at fixed offsets, they are known not to
+overlap, so the compiled loop keeps values in registers across the blocks' stores (separate
+allocations cost about twice the time per step); and views of record fields carry no
+reference count."""
 
 
 @jit
-def new_works(pa, ps, pd, pr, pe, pc):
-    """Scratch records of one run: each block's own, and the bus."""
-    return (A.new_work(pa), SN.new_work(ps), D.new_work(pd), R.new_work(pr), E.new_work(pe),
-            C.new_work(pc), np.zeros(1, dtype=BUS_DTYPE))
+def new_scratch(pa, ps, pd, pr, pe, pc):
+    """The (1,)-array of SCRATCH_DTYPE for one run, each block's work prepared."""
+    buf = np.zeros(1, dtype=SCRATCH_DTYPE)
+    w = buf[0]
+    A.init_work(pa, w["wa"])
+    SN.init_work(ps, w["ws"])
+    D.init_work(pd, w["wd"])
+    R.init_work(pr, w["wr"])
+    E.init_work(pe, w["we"])
+    C.init_work(pc, w["wc"])
+    return buf
 
 
 @jit_inline
@@ -210,12 +224,12 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
     (n, N_SIG) when stride > 0.  Returns (status, steps done, points stored, final z,
     final s, largest |R - y| per axis on the grid).
     """
-    # The blocks' scratch arrays stay referenced by name for the whole loop: the record views
-    # passed to the blocks own no memory.
-    wa_b, ws_b, wd_b, wr_b, we_b, wc_b, bus_b = new_works(pa, ps, pd, pr, pe, pc)
-    loop_b = np.zeros(1, dtype=LOOP_DTYPE)
-    loop = loop_b[0]
-    z, z_next, z_stage, k, s = loop["z"], loop["z_next"], loop["z_stage"], loop["k"], loop["s"]
+    # The record views below own no memory: ``buf`` is read again at the return, which keeps
+    # the allocation alive for as long as they are used.
+    buf = new_scratch(pa, ps, pd, pr, pe, pc)
+    w = buf[0]
+    wa, ws, wd, wr, we, wc, bus = w["wa"], w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"]
+    z, z_next, z_stage, k, s = w["z"], w["z_next"], w["z_stage"], w["k"], w["s"]
     z[:] = z0
     s[:] = s0
     hist = np.zeros((delay + 1, NM))
@@ -230,7 +244,7 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
         t = n * dt
         if SAMPLED and n % n_sub == 0 and n < n_steps:
             status = sample_into(t, z, s, k_sample, delay, h_sample, pp, ps, pd, pr, pe, pc,
-                                 ws_b[0], wd_b[0], wr_b[0], we_b[0], wc_b[0], bus_b[0], hist)
+                                 ws, wd, wr, we, wc, bus, hist)
             k_sample += 1
             if status != st.OK:
                 break
@@ -245,15 +259,14 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
                 for i in range(NZ):
                     z_stage[i] = z[i] + h * k[stage - 1, i]
             if SAMPLED:
-                status = plant_rhs_into(t + h, z_stage, pp, pa, pd, pr, wa_b[0], wd_b[0],
-                                        wr_b[0], bus_b[0], k[stage])
+                status = plant_rhs_into(t + h, z_stage, pp, pa, pd, pr, wa, wd, wr, bus,
+                                        k[stage])
             else:
-                status = rhs_into(t + h, z_stage, pp, pa, ps, pd, pr, pe, pc, wa_b[0], ws_b[0],
-                                  wd_b[0], wr_b[0], we_b[0], wc_b[0], bus_b[0], k[stage])
+                status = rhs_into(t + h, z_stage, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we,
+                                  wc, bus, k[stage])
             if status != st.OK:
                 break
             if stage == 0:
-                bus = bus_b[0]
                 for j in range(4):
                     e = abs(bus["ref"][j, 0] - bus["y_true"][j])
                     if e > max_err[j]:
@@ -277,7 +290,7 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
         if status != st.OK:
             break
         z[:] = z_next
-    return status, steps_done, n_stored, loop_b[0]["z"].copy(), loop_b[0]["s"].copy(), max_err
+    return status, steps_done, n_stored, buf[0]["z"].copy(), buf[0]["s"].copy(), max_err
 
 
 @jit_parallel
@@ -299,11 +312,11 @@ def integrate_batch(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, dela
 @jit
 def rhs(t, z, pp, pa, ps, pd, pr, pe, pc):
     """Continuous execution: (dz/dt, status) at (t, z), for adaptive integrators."""
-    works = new_works(pa, ps, pd, pr, pe, pc)
-    dz = np.zeros(NZ)
-    status = rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, works[0][0], works[1][0], works[2][0],
-                      works[3][0], works[4][0], works[5][0], works[6][0], dz)
-    return dz, status
+    buf = new_scratch(pa, ps, pd, pr, pe, pc)
+    w = buf[0]
+    status = rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, w["wa"], w["ws"], w["wd"], w["wr"],
+                      w["we"], w["wc"], w["bus"], w["z_next"])
+    return buf[0]["z_next"].copy(), status
 
 
 @jit
@@ -312,20 +325,20 @@ def signals_at(t, z, s, pp, pa, ps, pd, pr, pe, pc, out):
 
     In sampled execution this is the first control sample taken at (t, z, s) (s unchanged).
     """
-    works = new_works(pa, ps, pd, pr, pe, pc)
+    buf = new_scratch(pa, ps, pd, pr, pe, pc)
+    w = buf[0]
     dz = np.zeros(NZ)
     if SAMPLED:
         hist = np.zeros((1, NM))
         s_copy = s.copy()
-        status = sample_into(t, z, s_copy, 0, 0, 0.0, pp, ps, pd, pr, pe, pc, works[1][0],
-                             works[2][0], works[3][0], works[4][0], works[5][0], works[6][0],
-                             hist)
+        status = sample_into(t, z, s_copy, 0, 0, 0.0, pp, ps, pd, pr, pe, pc, w["ws"], w["wd"],
+                             w["wr"], w["we"], w["wc"], w["bus"], hist)
         if status == st.OK:
-            status = plant_rhs_into(t, z, pp, pa, pd, pr, works[0][0], works[2][0],
-                                    works[3][0], works[6][0], dz)
+            status = plant_rhs_into(t, z, pp, pa, pd, pr, w["wa"], w["wd"], w["wr"], w["bus"],
+                                    dz)
     else:
-        status = rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, works[0][0], works[1][0],
-                          works[2][0], works[3][0], works[4][0], works[5][0], works[6][0], dz)
-    store_signals(works[6][0], out)
+        status = rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, w["wa"], w["ws"], w["wd"], w["wr"],
+                          w["we"], w["wc"], w["bus"], dz)
+    store_signals(buf[0]["bus"], out)
     return status
 '''

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from quadeso import status as st
-from quadeso._jit import jit, jit_inline
+from quadeso._jit import jit_inline
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.design import PAPER_GAINS, StateFeedbackGains, closed_loop_poles, rk4_amplification
 from quadeso.dynamics import (
@@ -225,10 +225,9 @@ def initial_state(thrust: float) -> np.ndarray:
     return np.array([thrust, 0.0])
 
 
-@jit
-def new_work(p) -> np.ndarray:
-    """Scratch record of one run."""
-    return np.zeros(1, dtype=WORK_DTYPE)
+@jit_inline
+def init_work(p, w) -> None:
+    """Prepare the zeroed scratch record ``w`` of WORK_DTYPE for a run (nothing to do)."""
 
 
 @jit_inline

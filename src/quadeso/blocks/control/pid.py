@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from quadeso import status as st
-from quadeso._jit import jit, jit_inline
+from quadeso._jit import jit_inline
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
@@ -166,10 +166,9 @@ PARAMS_DTYPE = np.dtype([
 WORK_DTYPE = np.dtype([("error", "f8", (3,))])
 
 
-@jit
-def new_work(p) -> np.ndarray:
-    """Scratch record of one run."""
-    return np.zeros(1, dtype=WORK_DTYPE)
+@jit_inline
+def init_work(p, w) -> None:
+    """Prepare the zeroed scratch record ``w`` of WORK_DTYPE for a run (nothing to do)."""
 
 
 @jit_inline
