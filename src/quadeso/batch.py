@@ -257,6 +257,7 @@ def _pack_chunk(base: Scenario, values: dict[str, np.ndarray], offset: int) -> C
             params["plant"][leaf] = arr
         elif name == "controller.feedback":
             params["disturbance"]["rate"] = 1  # the true feedback reads it
+            params["estimation"]["estimates"] = 1  # and the estimated one these
             params["control"]["feedback"] = _choices(name, arr, Feedback, {
                 Feedback.TRUE: 0, Feedback.NOMINAL: 1, Feedback.ESTIMATED: 2}, offset)
         elif kind == "controller":

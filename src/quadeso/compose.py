@@ -64,7 +64,8 @@ def pack_params(scenario: Scenario) -> dict[str, np.ndarray]:
         "disturbance": disturbance.pack(scenario.disturbance,
                                         scenario.controller.needs_disturbance_rate),
         "reference": reference.pack(scenario.reference, scenario.controller.reference_order),
-        "estimation": estimation.pack(scenario.estimator, scenario.sample_period),
+        "estimation": estimation.pack(scenario.estimator, scenario.sample_period,
+                                      scenario.controller.reads_estimates),
         "control": scenario.controller.pack(scenario.plant, scenario.estimator_axes()),
     }
 

@@ -82,9 +82,7 @@ def init_work(p, w) -> None:
 
 @jit_inline
 def _update(t: float, p, w) -> None:
-    """Channel values and rates at ``t`` into ``w`` (nothing to do if it holds ``t``)."""
-    if w["time"] == t:
-        return
+    """Channel values and rates at ``t`` into ``w``."""
     sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
                     w["sin"], w["cos"])
     eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"], w["term"],
@@ -100,6 +98,9 @@ def evaluate(t: float, x: np.ndarray, p, w, force: np.ndarray, torque: np.ndarra
              v_dist: np.ndarray, force_dot: np.ndarray) -> None:
     """Write the disturbance at time ``t`` and plant state ``x``.
 
+    The outputs are written only when ``t`` differs from the time of the last call: the loop
+    gives these arrays to this block alone, so they still hold the values of that time.
+
     Parameters
     ----------
     force, torque : ndarray (3,)
@@ -109,6 +110,8 @@ def evaluate(t: float, x: np.ndarray, p, w, force: np.ndarray, torque: np.ndarra
     force_dot : ndarray (3,)
         Rate of ``force`` [N/s] (zero unless the parameter ``rate`` asks for it).
     """
+    if w["time"] == t:
+        return
     _update(t, p, w)
     value, rate = w["value"], w["rate"]
     if p["entry"] == ENTRY_FORCE:

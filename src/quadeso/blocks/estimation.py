@@ -122,6 +122,7 @@ class EsoSettings:
 PARAMS_DTYPE = np.dtype([
     ("order", "i8", (N_AXES,)),                     # 0: no ESO on this axis
     ("beta", "f8", (N_AXES, MAX_ORDER)),            # gains (22)-(25)
+    ("estimates", "i8"),                            # 1: also output the estimates w_hat
     ("method", "i8"),                               # METHOD_ZOH or METHOD_EULER (sampled)
     ("h", "f8"),                                    # sample period [s] (sampled)
     ("ad", "f8", (N_AXES, MAX_ORDER, MAX_ORDER)),   # ZOH transition matrix per axis
@@ -153,12 +154,16 @@ def zoh_matrices(order: int, r: int, omega: float, h: float) -> tuple[np.ndarray
     return phi[:order, :order], phi[:order, order:]
 
 
-def pack(settings: EsoSettings | None, sample_period: float | None = None) -> np.ndarray:
+def pack(settings: EsoSettings | None, sample_period: float | None = None,
+         estimates: bool = True) -> np.ndarray:
     """The 0-d parameter record; ``settings`` None is the block with no axis.
 
     ``sample_period`` [s] is given in sampled execution; the ZOH matrices are made for it.
+    ``estimates``: whether the controller reads the estimates of the outputs' derivatives
+    (otherwise only d_hat is written).
     """
     rec = np.zeros((), dtype=PARAMS_DTYPE)
+    rec["estimates"] = int(estimates)
     if settings is None:
         return rec
     rec["method"] = (METHOD_ZOH if settings.discretization is Discretization.ZOH
@@ -199,20 +204,22 @@ def init_work(p, w) -> None:
 
 @jit_inline
 def output(xe: np.ndarray, p, w_hat: np.ndarray, d_hat: np.ndarray, has: np.ndarray) -> None:
-    """Write the estimates: w_hat (4, 4) of [y, y', ...], d_hat (4,), has (4,) 1.0 or 0.0."""
+    """Write the estimates: w_hat (4, 4) of [y, y', ...], d_hat (4,), has (4,) 1.0 or 0.0.
+
+    w_hat is left at zero unless the parameter ``estimates`` asks for it.
+    """
     order = p["order"]
     for j in range(N_AXES):
         r = RELATIVE_DEGREE[j]
         base = j * MAX_ORDER
         if order[j] > 0:
             has[j] = 1.0
-            for i in range(4):
-                w_hat[j, i] = xe[base + i] if i < r else 0.0
             d_hat[j] = xe[base + r]
+            if p["estimates"]:
+                for i in range(r):
+                    w_hat[j, i] = xe[base + i]
         else:
             has[j] = 0.0
-            for i in range(4):
-                w_hat[j, i] = 0.0
             d_hat[j] = 0.0
 
 

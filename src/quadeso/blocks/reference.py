@@ -66,17 +66,18 @@ def init_work(p, w) -> None:
 def evaluate(t: float, p, w, ref: np.ndarray) -> None:
     """Write R_j^(k) at time ``t`` into ``ref`` (4, MAX_ORDER + 1) for k <= ``max_order``.
 
-    Higher orders of ``ref`` are left as they are (zero in a fresh bus).
+    Higher orders of ``ref`` are left as they are (zero in a fresh bus).  Nothing is written
+    when ``t`` is the time of the last call: the loop gives ``ref`` to this block alone.
     """
-    if w["time"] != t:
-        sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
-                        w["sin"], w["cos"])
-        value = w["value"]
-        for k in range(p["max_order"] + 1):
-            eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"],
-                                    w["term"], w["source"], k, w["sin"], w["cos"], value[:, k])
-        w["time"] = t
+    if w["time"] == t:
+        return
+    sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
+                    w["sin"], w["cos"])
     value = w["value"]
+    for k in range(p["max_order"] + 1):
+        eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"],
+                                w["term"], w["source"], k, w["sin"], w["cos"], value[:, k])
+    w["time"] = t
     for j in range(N_AXES):
         for k in range(p["max_order"] + 1):
             ref[j, k] = value[j, k]

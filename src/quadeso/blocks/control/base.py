@@ -44,6 +44,11 @@ class ControllerParams:
         return 4
 
     @property
+    def reads_estimates(self) -> bool:
+        """Whether it reads the estimator's estimates of the outputs' derivatives (w_hat)."""
+        return False
+
+    @property
     def needs_disturbance_rate(self) -> bool:
         """Whether it reads the rate of the external force (an oracle signal)."""
         return False

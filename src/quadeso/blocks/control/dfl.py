@@ -152,6 +152,11 @@ class FeedbackLinearization(ControllerParams):
         return 4 if self.reference_feedforward else 0
 
     @property
+    def reads_estimates(self) -> bool:
+        """``Feedback.ESTIMATED`` feeds back the ESO's estimates."""
+        return self.feedback is Feedback.ESTIMATED
+
+    @property
     def needs_disturbance_rate(self) -> bool:
         """The true third derivative that ``Feedback.TRUE`` feeds back contains the force's rate."""
         return self.feedback is Feedback.TRUE
