@@ -388,13 +388,14 @@ def _check_state_feedback(base: Scenario, p: np.ndarray, dt: np.ndarray,
                           values: dict[str, np.ndarray], offset: int) -> None:
     """Stable loops (26)-(27) for varied gains, and RK4 stable on them at each dt."""
     k = p["k"]
-    n = k.shape[0]
     rows = []
     for j, r in enumerate((4, 4, 4, 2)):
-        comp = np.zeros((n, r, r))
+        # The poles of each distinct gain row once (a batch usually shares one).
+        distinct, inverse = np.unique(k[:, j, :r], axis=0, return_inverse=True)
+        comp = np.zeros((distinct.shape[0], r, r))
         comp[:, np.arange(r - 1), np.arange(1, r)] = 1.0
-        comp[:, r - 1, :] = -k[:, j, :r]
-        rows.append((j, np.linalg.eigvals(comp)))
+        comp[:, r - 1, :] = -distinct
+        rows.append((j, np.linalg.eigvals(comp)[inverse.ravel()]))
     for j, poles in rows:
         unstable = (poles.real >= 0).any(axis=1)
         if "controller.k" in values and unstable.any():
