@@ -22,7 +22,7 @@ def test_matches_the_estimation_block_in_the_loop(rng):
     z = p.z0.copy()
     z[:kernel.NP] += rng.normal(size=kernel.NP) * 0.1
     z[kernel.OE:kernel.OE + 5] = rng.normal(size=5)
-    dz, _ = kernel.rhs(0.3, z, *p.args())
+    dz, _ = kernel.rhs(0.3, z, *p.args(), kernel.scratch(*p.args()[1:]))
     sig = np.zeros(kernel.N_SIG)
     kernel.signals_at(0.3, z, p.s0, *p.args(), sig)
     xhat = z[kernel.OE:kernel.OE + 5]

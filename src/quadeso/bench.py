@@ -67,7 +67,7 @@ class _MetricsOnly:
     def __call__(self) -> float:
         """Run once; return IAE x."""
         sc, k, p = self.scenario, self.kernel, self.packed
-        out = k.integrate(*p.args(), p.z0, p.s0, sc.dt, sc.n_steps, sc.steps_per_sample,
+        out = k.run(*p.args(), p.z0, p.s0, sc.dt, sc.n_steps, sc.steps_per_sample,
                           sc.measurement_delay, 0, *self.empty)
         return float(out[3][k.OQ])
 
@@ -78,9 +78,10 @@ def _python_control_run(scenario: Scenario) -> float:
     kernel = kernel_for(composition(scenario))
     packed = pack(scenario, kernel)
     args = packed.args()
+    buf = kernel.scratch(*args[1:])
 
     def update(t, z, u, params):
-        return kernel.rhs(t, z, *args)[0]
+        return kernel.rhs(t, z, *args, buf)[0]
 
     sys_ = control.nlsys(update, None, states=kernel.NZ, inputs=0, outputs=kernel.NZ,
                          name="loop")

@@ -51,8 +51,8 @@ class Packed:
     s0: np.ndarray
 
     def args(self) -> tuple[np.ndarray, ...]:
-        """Parameter records in kernel order, as 0-d records."""
-        return tuple(self.params[k][()] for k in BLOCK_KINDS)
+        """Parameter records in kernel order, each as a (1,)-array (see ``kernel.run``)."""
+        return tuple(self.params[k].reshape(1) for k in BLOCK_KINDS)
 
 
 def pack_params(scenario: Scenario) -> dict[str, np.ndarray]:
@@ -114,7 +114,7 @@ def _true_eso_state(scenario: Scenario, kernel: ModuleType,
         if axes[j]:
             r = estimation.RELATIVE_DEGREE[j]
             eso0[j, :r] = w[j, :r]
-    args = tuple(params[k][()] for k in BLOCK_KINDS)
+    args = tuple(params[k].reshape(1) for k in BLOCK_KINDS)
     sig = np.zeros(kernel.N_SIG)
     for _ in range(3):
         z0, s0 = initial_states(scenario, kernel, eso0)

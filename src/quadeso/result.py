@@ -99,9 +99,15 @@ def signal_table(kernel: ModuleType, control_module: ModuleType, z: np.ndarray, 
     """The named table of recorded z, s and signal rows."""
     layout = signal_layout(kernel, control_module)
     sources = {"z": z, "s": s, "sig": sig}
-    data = np.empty((z.shape[0], len(layout)))
-    for c, (_, _, source, col) in enumerate(layout):
-        data[:, c] = sources[source][:, col]
+    # Consecutive columns of one source are copied as one slice.
+    runs: list[list] = []
+    for _, _, source, col in layout:
+        if runs and runs[-1][0] == source and runs[-1][2] == col:
+            runs[-1][2] += 1
+        else:
+            runs.append([source, col, col + 1])
+    data = np.hstack([sources[src][:, a:b] for src, a, b in runs]) if runs else np.zeros(
+        (z.shape[0], 0))
     return SignalTable(tuple(n for n, *_ in layout), tuple(u for _, u, *_ in layout), data)
 
 

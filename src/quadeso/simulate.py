@@ -57,11 +57,13 @@ def simulate(scenario: Scenario, engine: Engine | str = Engine.COMPILED, *,
     rec_z = np.zeros((n_rec, kernel.NZ))
     rec_s = np.zeros((n_rec, kernel.NS))
     rec_sig = np.zeros((n_rec, kernel.N_SIG))
-    # With NUMBA_DISABLE_JIT=1 the kernel's functions are plain functions without .py_func.
-    run = kernel.integrate if engine is Engine.COMPILED else getattr(
-        kernel.integrate, "py_func", kernel.integrate)
+    if engine is Engine.COMPILED:
+        run, args = kernel.run, packed.args()
+    else:  # the RK4 driver as Python (with NUMBA_DISABLE_JIT=1 there is no .py_func)
+        run = getattr(kernel.integrate, "py_func", kernel.integrate)
+        args = tuple(a[0] for a in packed.args())
     code, steps, n_stored, z_end, _, max_err = run(
-        *packed.args(), packed.z0, packed.s0, scenario.dt, scenario.n_steps,
+        *args, packed.z0, packed.s0, scenario.dt, scenario.n_steps,
         scenario.steps_per_sample, scenario.measurement_delay, stride, rec_z, rec_s, rec_sig)
     status = status_of(code)
     t_stop = steps * scenario.dt
@@ -87,9 +89,10 @@ def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
     from scipy.integrate import solve_ivp
 
     args = packed.args()
+    buf = kernel.scratch(*args[1:])
 
     def fun(t: float, z: np.ndarray) -> np.ndarray:
-        dz, code = kernel.rhs(t, z, *args)
+        dz, code = kernel.rhs(t, z, *args, buf)
         if code != st.OK:
             raise _Stop(code, t)
         return dz

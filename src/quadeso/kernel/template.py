@@ -309,22 +309,45 @@ def integrate_batch(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, dela
         max_err[i, :] = me
 
 
+# Entry points called from Python take each block's parameters as a (1,)-array of its record
+# (numba unboxes an array much faster than a numpy.void record).
+
+
 @jit
-def rhs(t, z, pp, pa, ps, pd, pr, pe, pc):
-    """Continuous execution: (dz/dt, status) at (t, z), for adaptive integrators."""
-    buf = new_scratch(pa, ps, pd, pr, pe, pc)
+def run(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, stride, rec_z, rec_s,
+        rec_sig):
+    """:func:`integrate` with (1,)-arrays of parameter records."""
+    return integrate(pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], z0, s0, dt, n_steps,
+                     n_sub, delay, stride, rec_z, rec_s, rec_sig)
+
+
+@jit
+def scratch(pa, ps, pd, pr, pe, pc):
+    """:func:`new_scratch` with (1,)-arrays of parameter records."""
+    return new_scratch(pa[0], ps[0], pd[0], pr[0], pe[0], pc[0])
+
+
+@jit
+def rhs(t, z, pp, pa, ps, pd, pr, pe, pc, buf):
+    """Continuous execution: (dz/dt, status) at (t, z), for adaptive integrators.
+
+    ``buf`` is a scratch from :func:`scratch` for these parameters, reused across calls (the
+    blocks' caches are keyed by time, and the bus holds nothing else between calls).
+    """
     w = buf[0]
-    status = rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, w["wa"], w["ws"], w["wd"], w["wr"],
-                      w["we"], w["wc"], w["bus"], w["z_next"])
+    status = rhs_into(t, z, pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], w["wa"], w["ws"],
+                      w["wd"], w["wr"], w["we"], w["wc"], w["bus"], w["z_next"])
     return buf[0]["z_next"].copy(), status
 
 
 @jit
-def signals_at(t, z, s, pp, pa, ps, pd, pr, pe, pc, out):
+def signals_at(t, z, s, pp1, pa1, ps1, pd1, pr1, pe1, pc1, out):
     """Write the recorded signals at (t, z, s) into ``out`` (N_SIG,); return the status.
 
     In sampled execution this is the first control sample taken at (t, z, s) (s unchanged).
+    Parameters as in :func:`run`.
     """
+    pp, pa, ps, pd, pr, pe, pc = pp1[0], pa1[0], ps1[0], pd1[0], pr1[0], pe1[0], pc1[0]
     buf = new_scratch(pa, ps, pd, pr, pe, pc)
     w = buf[0]
     dz = np.zeros(NZ)
