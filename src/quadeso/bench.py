@@ -13,7 +13,6 @@ import json
 import os
 import platform
 import resource
-import statistics
 import subprocess
 import sys
 import time
@@ -35,13 +34,14 @@ IVP_RTOL = 1e-6
 IVP_ATOL = 1e-8
 
 
-def _median_time(fn: Callable[[], object], repeats: int) -> float:
+def _best_time(fn: Callable[[], object], repeats: int) -> float:
+    """Shortest of ``repeats`` runs: the least disturbed by the machine's other load."""
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         fn()
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return min(times)
 
 
 def _peak_numpy_bytes(fn: Callable[[], object]) -> int:
@@ -165,24 +165,24 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
     iae: dict[str, float] = {}
     memory: dict[str, int] = {}
     reps = 5 if quick else 20
-    single["compiled"] = _median_time(metrics_only, reps)
+    single["compiled"] = _best_time(metrics_only, reps)
     iae["compiled"] = metrics_only()
-    single["compiled_recorded"] = _median_time(lambda: simulate(cfg), max(3, reps // 4))
+    single["compiled_recorded"] = _best_time(lambda: simulate(cfg), max(3, reps // 4))
     circle = experiment_config("circle", "sf-eso", dt=dt)
-    single["compiled_circle"] = _median_time(lambda: simulate(circle), max(3, reps // 4))
+    single["compiled_circle"] = _best_time(lambda: simulate(circle), max(3, reps // 4))
     memory["compiled_recorded"] = _peak_numpy_bytes(lambda: simulate(cfg))
     log(f"compiled: {single['compiled'] * 1e3:.2f} ms")
 
-    single["reference"] = _median_time(lambda: simulate(cfg, Engine.REFERENCE), 1)
+    single["reference"] = _best_time(lambda: simulate(cfg, Engine.REFERENCE), 1)
     log(f"reference: {single['reference']:.2f} s")
 
     def ivp():
         return simulate(cfg, Engine.SOLVE_IVP, ivp_method="RK45", rtol=IVP_RTOL, atol=IVP_ATOL)
 
-    single["solve_ivp"] = _median_time(ivp, 1 if quick else 3)
+    single["solve_ivp"] = _best_time(ivp, 1 if quick else 3)
     iae["solve_ivp"] = ivp().metrics.iae["x"]
     log(f"solve_ivp: {single['solve_ivp']:.2f} s")
-    single["python_control"] = _median_time(lambda: _python_control_run(cfg), 1)
+    single["python_control"] = _best_time(lambda: _python_control_run(cfg), 1)
     iae["python_control"] = _python_control_run(cfg)
     log(f"python-control: {single['python_control']:.2f} s")
 
