@@ -283,6 +283,8 @@ def _pack_chunk(base: Scenario, values: dict[str, np.ndarray], offset: int) -> C
             thrust = params["plant"]["mass"] * params["plant"]["gravity"]
             (s0 if base.sampled else z0)[:, kernel.OC] = thrust
     _check_steps(base, dt, duration, offset)
+    params["disturbance"]["step"] = dt
+    params["reference"]["step"] = dt
     n_steps = np.rint(duration / dt).astype(np.int64)
     _check_disturbance_entry(params["disturbance"], offset)
     if base.estimator is not None:

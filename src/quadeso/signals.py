@@ -178,6 +178,80 @@ def sine_table_into(freq: np.ndarray, phase: np.ndarray, start: np.ndarray, term
                 cos_out[source[i]] = math.cos(arg)
 
 
+N_STEPPED_TIMES = 2
+"""The stage times RK4 asks for after a grid point t: t + h/2 and t + h."""
+STAGE_FRACTION = (0.5, 1.0)
+
+
+@jit_inline
+def rotation_table_into(freq: np.ndarray, start: np.ndarray, term: np.ndarray,
+                        source: np.ndarray, h: float, sin_rot: np.ndarray,
+                        cos_rot: np.ndarray) -> None:
+    """Sines and cosines of W * f h for each distinct term and f in :data:`STAGE_FRACTION`.
+
+    ``sin_rot``, ``cos_rot`` have shape (2, C * MAX_TERMS) and are written at the flat index of
+    each term that computes its sine (see :func:`plan_sines`).
+    """
+    n_terms = freq.shape[1]
+    for c in range(freq.shape[0]):
+        for i in range(start[c], start[c + 1]):
+            k = term[i]
+            if source[i] == c * n_terms + k:
+                for s in range(N_STEPPED_TIMES):
+                    angle = freq[c, k] * (STAGE_FRACTION[s] * h)
+                    sin_rot[s, source[i]] = math.sin(angle)
+                    cos_rot[s, source[i]] = math.cos(angle)
+
+
+@jit_inline
+def stepped_sine_table_into(freq: np.ndarray, phase: np.ndarray, start: np.ndarray,
+                            term: np.ndarray, source: np.ndarray, t: float, h: float, w) -> None:
+    """Sine table at ``t`` (into ``w["sin"]``, ``w["cos"]``), rotated from the last grid point.
+
+    ``w`` is a work record with the fields of :data:`STEPPED_FIELDS`.  RK4 asks for the signals
+    at a grid point t_n and then at t_n + h/2 and t_n + h, computed as ``t_n + 0.5 * h`` and
+    ``t_n + 1.0 * h``: at those two times the table is the anchor's rotated by W h/2 and W h
+    (sin(a + b) = sin a cos b + cos a sin b), which costs no sine; any other time is computed
+    exactly and becomes the anchor.  The values agree with the direct evaluation to rounding,
+    and every grid point is exact, so nothing accumulates.
+    """
+    sin_out, cos_out = w["sin"], w["cos"]
+    stage = -1
+    if t == w["stage_times"][0]:
+        stage = 0
+    elif t == w["stage_times"][1]:
+        stage = 1
+    n_terms = freq.shape[1]
+    if stage < 0:
+        sine_table_into(freq, phase, start, term, source, t, sin_out, cos_out)
+        anchor_sin, anchor_cos = w["anchor_sin"], w["anchor_cos"]
+        for c in range(freq.shape[0]):
+            for i in range(start[c], start[c + 1]):
+                j = source[i]
+                if j == c * n_terms + term[i]:
+                    anchor_sin[j] = sin_out[j]
+                    anchor_cos[j] = cos_out[j]
+        for s in range(N_STEPPED_TIMES):
+            w["stage_times"][s] = t + STAGE_FRACTION[s] * h
+        return
+    anchor_sin, anchor_cos = w["anchor_sin"], w["anchor_cos"]
+    sin_rot, cos_rot = w["sin_rot"][stage], w["cos_rot"][stage]
+    for c in range(freq.shape[0]):
+        for i in range(start[c], start[c + 1]):
+            j = source[i]
+            if j == c * n_terms + term[i]:
+                sa, ca = anchor_sin[j], anchor_cos[j]
+                sin_out[j] = sa * cos_rot[j] + ca * sin_rot[j]
+                cos_out[j] = ca * cos_rot[j] - sa * sin_rot[j]
+
+
+def stepped_fields(n: int) -> list[tuple]:
+    """Work-record fields of :func:`stepped_sine_table_into` for ``n`` flat terms."""
+    return [("sin", "f8", (n,)), ("cos", "f8", (n,)), ("anchor_sin", "f8", (n,)),
+            ("anchor_cos", "f8", (n,)), ("sin_rot", "f8", (N_STEPPED_TIMES, n)),
+            ("cos_rot", "f8", (N_STEPPED_TIMES, n)), ("stage_times", "f8", (N_STEPPED_TIMES,))]
+
+
 @jit_inline
 def eval_planned_sines_into(amp: np.ndarray, freq: np.ndarray, offset: np.ndarray,
                             start: np.ndarray, term: np.ndarray, source: np.ndarray, order: int,

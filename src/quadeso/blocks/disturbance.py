@@ -20,7 +20,14 @@ import numpy as np
 from quadeso._jit import jit_inline
 from quadeso.disturbances import Disturbance, DisturbanceEntry
 from quadeso.signal_names import SignalInfo
-from quadeso.signals import MAX_TERMS, eval_planned_sines_into, plan_sines, sine_table_into
+from quadeso.signals import (
+    MAX_TERMS,
+    eval_planned_sines_into,
+    plan_sines,
+    rotation_table_into,
+    stepped_fields,
+    stepped_sine_table_into,
+)
 from quadeso.states import DISTURBANCE_CHANNELS
 
 KIND = "disturbance"
@@ -42,6 +49,7 @@ PARAMS_DTYPE = np.dtype([
     ("offset", "f8", (N_CHANNELS,)),               # [N] or [N m]
     ("entry", "i8"),                               # ENTRY_FORCE or ENTRY_LINEARIZED
     ("rate", "i8"),                                # 1: also compute force_dot (else zero)
+    ("step", "f8"),                                # RK4 step h of the loop [s] (0: none)
 ])
 
 WORK_DTYPE = np.dtype([
@@ -49,8 +57,7 @@ WORK_DTYPE = np.dtype([
     ("start", "i8", (N_CHANNELS + 1,)),              # sine plan (signals.plan_sines)
     ("term", "i8", (N_CHANNELS * MAX_TERMS,)),
     ("source", "i8", (N_CHANNELS * MAX_TERMS,)),
-    ("sin", "f8", (N_CHANNELS * MAX_TERMS,)),
-    ("cos", "f8", (N_CHANNELS * MAX_TERMS,)),
+    *stepped_fields(N_CHANNELS * MAX_TERMS),       # sine tables (signals.stepped_...)
     ("value", "f8", (N_CHANNELS,)),
     ("rate", "f8", (N_CHANNELS,)),
 ])
@@ -64,12 +71,17 @@ OUTPUT: tuple[SignalInfo, ...] = (
 )
 
 
-def pack(disturbance: Disturbance, rate: bool = True) -> np.ndarray:
-    """The 0-d parameter record of ``disturbance``; ``rate``: whether force_dot is read."""
+def pack(disturbance: Disturbance, rate: bool = True, step: float = 0.0) -> np.ndarray:
+    """The 0-d parameter record of ``disturbance``.
+
+    ``rate``: whether force_dot is read; ``step``: the loop's RK4 step [s], whose stage times
+    get their sines by rotation (see :func:`quadeso.signals.stepped_sine_table_into`).
+    """
     rec = np.zeros((), dtype=PARAMS_DTYPE)
     rec["amplitude"], rec["frequency"], rec["phase"], rec["offset"] = disturbance.pack()
     rec["entry"] = _ENTRY_CODE[disturbance.entry]
     rec["rate"] = int(rate)
+    rec["step"] = step
     return rec
 
 
@@ -77,14 +89,17 @@ def pack(disturbance: Disturbance, rate: bool = True) -> np.ndarray:
 def init_work(p, w) -> None:
     """Prepare the zeroed scratch record ``w`` for a run: sine plan of ``p``, empty cache."""
     w["time"] = math.nan
+    w["stage_times"][:] = math.nan
     plan_sines(p["amplitude"], p["frequency"], p["phase"], w["start"], w["term"], w["source"])
+    rotation_table_into(p["frequency"], w["start"], w["term"], w["source"], p["step"],
+                        w["sin_rot"], w["cos_rot"])
 
 
 @jit_inline
 def _update(t: float, p, w) -> None:
     """Channel values and rates at ``t`` into ``w``."""
-    sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
-                    w["sin"], w["cos"])
+    stepped_sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
+                            p["step"], w)
     eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"], w["term"],
                             w["source"], 0, w["sin"], w["cos"], w["value"])
     if p["rate"]:

@@ -14,7 +14,14 @@ import numpy as np
 from quadeso._jit import jit_inline
 from quadeso.references import Reference
 from quadeso.signal_names import SignalInfo
-from quadeso.signals import MAX_TERMS, eval_planned_sines_into, plan_sines, sine_table_into
+from quadeso.signals import (
+    MAX_TERMS,
+    eval_planned_sines_into,
+    plan_sines,
+    rotation_table_into,
+    stepped_fields,
+    stepped_sine_table_into,
+)
 
 KIND = "reference"
 NAME = "sines"
@@ -31,6 +38,7 @@ PARAMS_DTYPE = np.dtype([
     ("phase", "f8", (N_AXES, MAX_TERMS)),      # [rad]
     ("offset", "f8", (N_AXES,)),               # [m] or [rad]
     ("max_order", "i8"),                       # derivatives above it are written as zero
+    ("step", "f8"),                            # RK4 step h of the loop [s] (0: none)
 ])
 
 WORK_DTYPE = np.dtype([
@@ -38,8 +46,7 @@ WORK_DTYPE = np.dtype([
     ("start", "i8", (N_AXES + 1,)),
     ("term", "i8", (N_AXES * MAX_TERMS,)),
     ("source", "i8", (N_AXES * MAX_TERMS,)),
-    ("sin", "f8", (N_AXES * MAX_TERMS,)),
-    ("cos", "f8", (N_AXES * MAX_TERMS,)),
+    *stepped_fields(N_AXES * MAX_TERMS),       # sine tables (signals.stepped_...)
     ("value", "f8", (N_AXES, MAX_ORDER + 1)),
 ])
 
@@ -47,11 +54,16 @@ OUTPUT: tuple[SignalInfo, ...] = (
     SignalInfo("x", "m"), SignalInfo("y", "m"), SignalInfo("z", "m"), SignalInfo("psi", "rad"))
 
 
-def pack(reference: Reference, max_order: int = MAX_ORDER) -> np.ndarray:
-    """The 0-d parameter record of ``reference``; orders above ``max_order`` are not needed."""
+def pack(reference: Reference, max_order: int = MAX_ORDER, step: float = 0.0) -> np.ndarray:
+    """The 0-d parameter record of ``reference``.
+
+    Orders above ``max_order`` are not needed; ``step`` is the loop's RK4 step [s] (see
+    :func:`quadeso.signals.stepped_sine_table_into`).
+    """
     rec = np.zeros((), dtype=PARAMS_DTYPE)
     rec["amplitude"], rec["frequency"], rec["phase"], rec["offset"] = reference.pack()
     rec["max_order"] = max_order
+    rec["step"] = step
     return rec
 
 
@@ -59,7 +71,10 @@ def pack(reference: Reference, max_order: int = MAX_ORDER) -> np.ndarray:
 def init_work(p, w) -> None:
     """Prepare the zeroed scratch record ``w`` for a run: sine plan of ``p``, empty cache."""
     w["time"] = math.nan
+    w["stage_times"][:] = math.nan
     plan_sines(p["amplitude"], p["frequency"], p["phase"], w["start"], w["term"], w["source"])
+    rotation_table_into(p["frequency"], w["start"], w["term"], w["source"], p["step"],
+                        w["sin_rot"], w["cos_rot"])
 
 
 @jit_inline
@@ -71,8 +86,8 @@ def evaluate(t: float, p, w, ref: np.ndarray) -> None:
     """
     if w["time"] == t:
         return
-    sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
-                    w["sin"], w["cos"])
+    stepped_sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
+                            p["step"], w)
     value = w["value"]
     for k in range(p["max_order"] + 1):
         eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"],
