@@ -65,3 +65,33 @@ def test_bad_signals_are_refused():
         Sine(math.nan, 1.0)
     with pytest.raises(ConfigError, match="at most"):
         Channel(terms=tuple(Sine(1.0, 1.0) for _ in range(MAX_TERMS + 1)))
+
+
+def test_stepped_table_equals_the_direct_sines_at_every_rk4_stage():
+    """Rotated tables at t + h/2 and t + h agree with sin/cos there to rounding; the grid
+    point is exact, and a time that is not a stage time is computed directly."""
+    from quadeso.blocks import disturbance as dist_block
+    from quadeso.disturbances import paper_disturbance
+    from quadeso.signals import sine_table_into, stepped_sine_table_into
+
+    h = 0.005
+    p = dist_block.pack(paper_disturbance(), step=h)[()]
+    w = np.zeros(1, dtype=dist_block.WORK_DTYPE)[0]
+    dist_block.init_work(p, w)
+    ref_sin, ref_cos = np.zeros_like(w["sin"]), np.zeros_like(w["cos"])
+    used = np.unique(w["source"][:w["start"][-1]])
+    plan = (p["frequency"], p["phase"], w["start"], w["term"], w["source"])
+    worst = 0.0
+    for n in (0, 1, 7, 9999):
+        t = n * h
+        dist_block.begin_step(t, p, w)
+        for tq, exact in ((t, True), (t + 0.5 * h, False), (t + 1.0 * h, False),
+                          (t + 0.3 * h, True)):
+            stepped_sine_table_into(*plan, tq, w)
+            sine_table_into(*plan, tq, ref_sin, ref_cos)
+            if exact:
+                np.testing.assert_array_equal(w["sin"][used], ref_sin[used])
+                np.testing.assert_array_equal(w["cos"][used], ref_cos[used])
+            worst = max(worst, np.max(np.abs(w["sin"][used] - ref_sin[used])),
+                        np.max(np.abs(w["cos"][used] - ref_cos[used])))
+    assert 0 < worst < 1e-13

@@ -204,37 +204,50 @@ def rotation_table_into(freq: np.ndarray, start: np.ndarray, term: np.ndarray,
 
 
 @jit_inline
-def stepped_sine_table_into(freq: np.ndarray, phase: np.ndarray, start: np.ndarray,
-                            term: np.ndarray, source: np.ndarray, t: float, h: float, w) -> None:
-    """Sine table at ``t`` (into ``w["sin"]``, ``w["cos"]``), rotated from the last grid point.
+def anchor_sine_table_into(freq: np.ndarray, phase: np.ndarray, start: np.ndarray,
+                           term: np.ndarray, source: np.ndarray, t: float, h: float,
+                           w) -> None:
+    """Exact sine table at the grid point ``t``, kept as the anchor of the step to t + h.
 
-    ``w`` is a work record with the fields of :data:`STEPPED_FIELDS`.  RK4 asks for the signals
-    at a grid point t_n and then at t_n + h/2 and t_n + h, computed as ``t_n + 0.5 * h`` and
-    ``t_n + 1.0 * h``: at those two times the table is the anchor's rotated by W h/2 and W h
-    (sin(a + b) = sin a cos b + cos a sin b), which costs no sine; any other time is computed
-    exactly and becomes the anchor.  The values agree with the direct evaluation to rounding,
-    and every grid point is exact, so nothing accumulates.
+    ``w`` is a work record with the fields of :func:`stepped_fields`.
+    """
+    sine_table_into(freq, phase, start, term, source, t, w["anchor_sin"], w["anchor_cos"])
+    w["anchor_time"][0] = t
+    for s in range(N_STEPPED_TIMES):
+        w["stage_times"][s] = t + STAGE_FRACTION[s] * h
+
+
+@jit_inline
+def stepped_sine_table_into(freq: np.ndarray, phase: np.ndarray, start: np.ndarray,
+                            term: np.ndarray, source: np.ndarray, t: float, w) -> None:
+    """Sine table at ``t`` into ``w["sin"]``, ``w["cos"]``, from the anchor where it can be.
+
+    RK4 asks for the signals at a grid point t_n, then at t_n + h/2 and t_n + h, computed as
+    ``t_n + 0.5 * h`` and ``t_n + 1.0 * h``.  With the exact table at t_n as the anchor
+    (:func:`anchor_sine_table_into`, called by the loop at each grid point), the table at those
+    two times is the anchor's rotated by W h/2 and W h (sin(a + b) = sin a cos b + cos a sin b),
+    which costs no sine; any other time is computed directly.  The rotated values agree with the
+    direct ones to rounding, and every grid point is exact, so nothing accumulates.
     """
     sin_out, cos_out = w["sin"], w["cos"]
+    anchor_sin, anchor_cos = w["anchor_sin"], w["anchor_cos"]
+    n_terms = freq.shape[1]
+    if t == w["anchor_time"][0]:
+        for c in range(freq.shape[0]):
+            for i in range(start[c], start[c + 1]):
+                j = source[i]
+                if j == c * n_terms + term[i]:
+                    sin_out[j] = anchor_sin[j]
+                    cos_out[j] = anchor_cos[j]
+        return
     stage = -1
     if t == w["stage_times"][0]:
         stage = 0
     elif t == w["stage_times"][1]:
         stage = 1
-    n_terms = freq.shape[1]
     if stage < 0:
         sine_table_into(freq, phase, start, term, source, t, sin_out, cos_out)
-        anchor_sin, anchor_cos = w["anchor_sin"], w["anchor_cos"]
-        for c in range(freq.shape[0]):
-            for i in range(start[c], start[c + 1]):
-                j = source[i]
-                if j == c * n_terms + term[i]:
-                    anchor_sin[j] = sin_out[j]
-                    anchor_cos[j] = cos_out[j]
-        for s in range(N_STEPPED_TIMES):
-            w["stage_times"][s] = t + STAGE_FRACTION[s] * h
         return
-    anchor_sin, anchor_cos = w["anchor_sin"], w["anchor_cos"]
     sin_rot, cos_rot = w["sin_rot"][stage], w["cos_rot"][stage]
     for c in range(freq.shape[0]):
         for i in range(start[c], start[c + 1]):
@@ -249,7 +262,8 @@ def stepped_fields(n: int) -> list[tuple]:
     """Work-record fields of :func:`stepped_sine_table_into` for ``n`` flat terms."""
     return [("sin", "f8", (n,)), ("cos", "f8", (n,)), ("anchor_sin", "f8", (n,)),
             ("anchor_cos", "f8", (n,)), ("sin_rot", "f8", (N_STEPPED_TIMES, n)),
-            ("cos_rot", "f8", (N_STEPPED_TIMES, n)), ("stage_times", "f8", (N_STEPPED_TIMES,))]
+            ("cos_rot", "f8", (N_STEPPED_TIMES, n)), ("stage_times", "f8", (N_STEPPED_TIMES,)),
+            ("anchor_time", "f8", (1,))]
 
 
 @jit_inline

@@ -17,8 +17,9 @@ plant          ``attitude(x, att)``, ``derivative(x, att, u, force, torque, p, d
                ``outputs(x, y)``, ``divergence(x)``
 actuation      ``output(xa, cmd, p, u)``, ``derivative(xa, cmd, p, dxa)``
 sensing        ``measure(t, x, att, force, force_dot, p_plant, p, xm, att_m, oracle)``
-disturbance    ``evaluate(t, x, p, work, force, torque, v_dist, force_dot)``
-reference      ``evaluate(t, p, work, ref)``
+disturbance    ``begin_step(t, p, work)``, ``evaluate(t, x, p, work, force, torque, v_dist,
+               force_dot)``
+reference      ``begin_step(t, p, work)``, ``evaluate(t, p, work, ref)``
 estimation     ``output(xe, p, w_hat, d_hat, has)``, ``derivative(xe, y, v, p, dxe)``,
                ``advance(xe, y, v, p, work)``
 control        ``output(t, xc, xm, att_m, oracle, w_hat, d_hat, has, ref, v_dist, p, work,

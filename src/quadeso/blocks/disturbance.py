@@ -22,6 +22,7 @@ from quadeso.disturbances import Disturbance, DisturbanceEntry
 from quadeso.signal_names import SignalInfo
 from quadeso.signals import (
     MAX_TERMS,
+    anchor_sine_table_into,
     eval_planned_sines_into,
     plan_sines,
     rotation_table_into,
@@ -90,6 +91,7 @@ def init_work(p, w) -> None:
     """Prepare the zeroed scratch record ``w`` for a run: sine plan of ``p``, empty cache."""
     w["time"] = math.nan
     w["stage_times"][:] = math.nan
+    w["anchor_time"][0] = math.nan
     plan_sines(p["amplitude"], p["frequency"], p["phase"], w["start"], w["term"], w["source"])
     rotation_table_into(p["frequency"], w["start"], w["term"], w["source"], p["step"],
                         w["sin_rot"], w["cos_rot"])
@@ -99,7 +101,7 @@ def init_work(p, w) -> None:
 def _update(t: float, p, w) -> None:
     """Channel values and rates at ``t`` into ``w``."""
     stepped_sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
-                            p["step"], w)
+                            w)
     eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"], w["term"],
                             w["source"], 0, w["sin"], w["cos"], w["value"])
     if p["rate"]:
@@ -147,4 +149,12 @@ def evaluate(t: float, x: np.ndarray, p, w, force: np.ndarray, torque: np.ndarra
         v_dist[3] = value[5]
 
 
-__all__ = ["DISTURBANCE_CHANNELS", "PARAMS_DTYPE", "evaluate", "init_work", "pack"]
+
+@jit_inline
+def begin_step(t: float, p, w) -> None:
+    """The loop is at the grid point ``t``: anchor the sines of the step to t + h there."""
+    anchor_sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
+                           p["step"], w)
+
+
+__all__ = ["DISTURBANCE_CHANNELS", "PARAMS_DTYPE", "begin_step", "evaluate", "init_work", "pack"]

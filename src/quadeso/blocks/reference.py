@@ -16,6 +16,7 @@ from quadeso.references import Reference
 from quadeso.signal_names import SignalInfo
 from quadeso.signals import (
     MAX_TERMS,
+    anchor_sine_table_into,
     eval_planned_sines_into,
     plan_sines,
     rotation_table_into,
@@ -72,6 +73,7 @@ def init_work(p, w) -> None:
     """Prepare the zeroed scratch record ``w`` for a run: sine plan of ``p``, empty cache."""
     w["time"] = math.nan
     w["stage_times"][:] = math.nan
+    w["anchor_time"][0] = math.nan
     plan_sines(p["amplitude"], p["frequency"], p["phase"], w["start"], w["term"], w["source"])
     rotation_table_into(p["frequency"], w["start"], w["term"], w["source"], p["step"],
                         w["sin_rot"], w["cos_rot"])
@@ -87,7 +89,7 @@ def evaluate(t: float, p, w, ref: np.ndarray) -> None:
     if w["time"] == t:
         return
     stepped_sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
-                            p["step"], w)
+                            w)
     value = w["value"]
     for k in range(p["max_order"] + 1):
         eval_planned_sines_into(p["amplitude"], p["frequency"], p["offset"], w["start"],
@@ -96,3 +98,10 @@ def evaluate(t: float, p, w, ref: np.ndarray) -> None:
     for j in range(N_AXES):
         for k in range(p["max_order"] + 1):
             ref[j, k] = value[j, k]
+
+
+@jit_inline
+def begin_step(t: float, p, w) -> None:
+    """The loop is at the grid point ``t``: anchor the sines of the step to t + h there."""
+    anchor_sine_table_into(p["frequency"], p["phase"], w["start"], w["term"], w["source"], t,
+                           p["step"], w)

@@ -242,6 +242,8 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
     for n in range(n_steps + 1):
         steps_done = n
         t = n * dt
+        D.begin_step(t, pd, wd)
+        R.begin_step(t, pr, wr)
         if SAMPLED and n % n_sub == 0 and n < n_steps:
             status = sample_into(t, z, s, k_sample, delay, h_sample, pp, ps, pd, pr, pe, pc,
                                  ws, wd, wr, we, wc, bus, hist)
