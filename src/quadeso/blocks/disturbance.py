@@ -8,7 +8,9 @@ the body axes.  Where they enter is a parameter (:class:`quadeso.disturbances.Di
   literal reading of (14) with d_q = T_q), roll and pitch torques still on the plant.
 
 ``evaluate`` receives the plant state so that the interface admits disturbances that depend on
-it (aerodynamic drag on the air-relative velocity); the sums of sines do not read it.
+it (aerodynamic drag on the air-relative velocity); the sums of sines do not read it, which is
+why they may keep their outputs while the time does not change.  A block whose disturbance
+depends on the state must write its outputs at every call instead.
 """
 
 from __future__ import annotations
