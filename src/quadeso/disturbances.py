@@ -9,6 +9,7 @@ from enum import StrEnum
 from quadeso.errors import ConfigError
 from quadeso.signals import Channel, ChannelSet, Sine
 from quadeso.states import DISTURBANCE_CHANNELS
+from quadeso.validation import check_enum
 
 
 class DisturbanceEntry(StrEnum):
@@ -45,12 +46,8 @@ class Disturbance(ChannelSet):
             if not isinstance(getattr(self, name), Channel):
                 raise ConfigError(f"disturbance channel '{name}' must be a "
                                   f"quadeso.signals.Channel, got {getattr(self, name)!r}")
-        try:
-            object.__setattr__(self, "entry", DisturbanceEntry(self.entry))
-        except ValueError:
-            raise ConfigError(f"disturbance entry must be one of "
-                              f"{[e.value for e in DisturbanceEntry]}, got {self.entry!r}"
-                              ) from None
+        object.__setattr__(self, "entry", check_enum("disturbance entry", self.entry,
+                                                     DisturbanceEntry))
         if self.entry is DisturbanceEntry.LINEARIZED_INPUT and self.has_roll_pitch_torque:
             raise ConfigError("entry 'linearized-input' has no channel for roll or pitch torque "
                               "disturbances; use entry 'force'")

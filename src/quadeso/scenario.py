@@ -21,7 +21,13 @@ from quadeso.disturbances import Disturbance, paper_disturbance
 from quadeso.errors import ConfigError
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
 from quadeso.references import Reference, hover_reference
-from quadeso.validation import check_finite, check_int, check_nonnegative, check_positive
+from quadeso.validation import (
+    check_enum,
+    check_finite,
+    check_int,
+    check_nonnegative,
+    check_positive,
+)
 
 
 class Execution(StrEnum):
@@ -154,11 +160,7 @@ class Scenario:
         if self.estimator is not None and not isinstance(self.estimator, EsoSettings):
             raise ConfigError(f"scenario estimator must be an EsoSettings or None, got "
                               f"{self.estimator!r}")
-        try:
-            object.__setattr__(self, "execution", Execution(self.execution))
-        except ValueError:
-            raise ConfigError(f"execution must be one of {[e.value for e in Execution]}, got "
-                              f"{self.execution!r}") from None
+        object.__setattr__(self, "execution", check_enum("execution", self.execution, Execution))
         self.validate()
 
     @property

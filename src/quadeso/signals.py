@@ -258,6 +258,21 @@ def stepped_sine_table_into(freq: np.ndarray, phase: np.ndarray, start: np.ndarr
                 cos_out[j] = ca * cos_rot[j] - sa * sin_rot[j]
 
 
+@jit_inline
+def init_stepped_work(amp: np.ndarray, freq: np.ndarray, phase: np.ndarray, h: float,
+                      w) -> None:
+    """Prepare a zeroed work record for the terms (amp, freq, phase) and the RK4 step ``h``.
+
+    The record has the fields of :func:`stepped_fields`, ``time`` and the plan fields
+    ``start``, ``term``, ``source``.
+    """
+    w["time"] = math.nan
+    w["stage_times"][:] = math.nan
+    w["anchor_time"][0] = math.nan
+    plan_sines(amp, freq, phase, w["start"], w["term"], w["source"])
+    rotation_table_into(freq, w["start"], w["term"], w["source"], h, w["sin_rot"], w["cos_rot"])
+
+
 def stepped_fields(n: int) -> list[tuple]:
     """Work-record fields of :func:`stepped_sine_table_into` for ``n`` flat terms."""
     return [("sin", "f8", (n,)), ("cos", "f8", (n,)), ("anchor_sin", "f8", (n,)),

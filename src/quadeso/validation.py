@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import math
 import numbers
+from enum import Enum
+from typing import TypeVar
 
 from quadeso.errors import ConfigError
+
+E = TypeVar("E", bound=Enum)
 
 
 def _real(name: str, value: object) -> float:
@@ -41,6 +45,15 @@ def check_nonnegative(name: str, value: object, unit: str = "") -> float:
         suffix = f" [{unit}]" if unit else ""
         raise ConfigError(f"{name} must be >= 0{suffix}, got {value!r}")
     return out
+
+
+def check_enum(name: str, value: object, enum: type[E]) -> E:
+    """``value`` as a member of ``enum`` (a member or its value); ConfigError listing choices."""
+    try:
+        return enum(value)
+    except ValueError:
+        raise ConfigError(f"{name} must be one of {[e.value for e in enum]}, got "
+                          f"{value!r}") from None
 
 
 def check_int(name: str, value: object, minimum: int | None = None) -> int:

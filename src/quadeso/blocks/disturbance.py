@@ -15,8 +15,6 @@ depends on the state must write its outputs at every call instead.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from quadeso._jit import jit_inline
@@ -26,8 +24,7 @@ from quadeso.signals import (
     MAX_TERMS,
     anchor_sine_table_into,
     eval_planned_sines_into,
-    plan_sines,
-    rotation_table_into,
+    init_stepped_work,
     stepped_fields,
     stepped_sine_table_into,
 )
@@ -91,12 +88,7 @@ def pack(disturbance: Disturbance, rate: bool = True, step: float = 0.0) -> np.n
 @jit_inline
 def init_work(p, w) -> None:
     """Prepare the zeroed scratch record ``w`` for a run: sine plan of ``p``, empty cache."""
-    w["time"] = math.nan
-    w["stage_times"][:] = math.nan
-    w["anchor_time"][0] = math.nan
-    plan_sines(p["amplitude"], p["frequency"], p["phase"], w["start"], w["term"], w["source"])
-    rotation_table_into(p["frequency"], w["start"], w["term"], w["source"], p["step"],
-                        w["sin_rot"], w["cos_rot"])
+    init_stepped_work(p["amplitude"], p["frequency"], p["phase"], p["step"], w)
 
 
 @jit_inline

@@ -26,7 +26,7 @@ from quadeso._jit import jit_inline
 from quadeso.design import eso_error_matrix, eso_gains
 from quadeso.errors import ConfigError
 from quadeso.signal_names import SignalInfo
-from quadeso.validation import check_int, check_positive
+from quadeso.validation import check_enum, check_int, check_positive
 
 KIND = "estimation"
 NAME = "linear-eso"
@@ -106,11 +106,7 @@ class EsoSettings:
                 raise ConfigError(f"ESO {name} must be between {r + 1} (relative degree + 1) "
                                   f"and {MAX_ORDER}, got {order}")
         for name, enum in (("init", EsoInit), ("discretization", Discretization)):
-            try:
-                object.__setattr__(self, name, enum(getattr(self, name)))
-            except ValueError:
-                raise ConfigError(f"ESO {name} must be one of {[e.value for e in enum]}, got "
-                                  f"{getattr(self, name)!r}") from None
+            object.__setattr__(self, name, check_enum(f"ESO {name}", getattr(self, name), enum))
 
     def axis(self, j: int) -> tuple[int, float]:
         """(order, omega) of axis j; order 0 when the axis has no ESO."""

@@ -7,8 +7,6 @@ above the parameter ``max_order`` (what the scenario's controller reads) are wri
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from quadeso._jit import jit_inline
@@ -18,8 +16,7 @@ from quadeso.signals import (
     MAX_TERMS,
     anchor_sine_table_into,
     eval_planned_sines_into,
-    plan_sines,
-    rotation_table_into,
+    init_stepped_work,
     stepped_fields,
     stepped_sine_table_into,
 )
@@ -71,12 +68,7 @@ def pack(reference: Reference, max_order: int = MAX_ORDER, step: float = 0.0) ->
 @jit_inline
 def init_work(p, w) -> None:
     """Prepare the zeroed scratch record ``w`` for a run: sine plan of ``p``, empty cache."""
-    w["time"] = math.nan
-    w["stage_times"][:] = math.nan
-    w["anchor_time"][0] = math.nan
-    plan_sines(p["amplitude"], p["frequency"], p["phase"], w["start"], w["term"], w["source"])
-    rotation_table_into(p["frequency"], w["start"], w["term"], w["source"], p["step"],
-                        w["sin_rot"], w["cos_rot"])
+    init_stepped_work(p["amplitude"], p["frequency"], p["phase"], p["step"], w)
 
 
 @jit_inline

@@ -37,6 +37,7 @@ from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
 from quadeso.signal_names import SignalInfo
 from quadeso.states import S
+from quadeso.validation import check_enum
 
 if TYPE_CHECKING:
     from quadeso.scenario import Scenario
@@ -125,11 +126,7 @@ class FeedbackLinearization(ControllerParams):
         if self.model is not None and not isinstance(self.model, QuadrotorParams):
             raise ConfigError(f"controller model must be a QuadrotorParams or None, got "
                               f"{self.model!r}")
-        try:
-            object.__setattr__(self, "feedback", Feedback(self.feedback))
-        except ValueError:
-            raise ConfigError(f"feedback must be one of {[e.value for e in Feedback]}, got "
-                              f"{self.feedback!r}") from None
+        object.__setattr__(self, "feedback", check_enum("feedback", self.feedback, Feedback))
 
     @property
     def label(self) -> str:
