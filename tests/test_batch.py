@@ -159,3 +159,17 @@ def test_every_varying_field_has_a_unit_or_choices_and_a_description():
     for f in VARYING.values():
         assert f.description
         assert f.rule is not None or f.choices
+
+
+def test_a_varied_model_is_not_replaced_by_the_varied_plant():
+    from quadeso.blocks.control.dfl import FeedbackLinearization
+    from quadeso.params import PAPER_QUADROTOR
+
+    base = experiment_config("hover", "sf", duration=2.0)
+    heavy = PAPER_QUADROTOR.scaled(mass=1.2)
+    model = np.array([[m.mass, m.ixx, m.iyy, m.izz, m.gravity] for m in (PAPER_QUADROTOR,)])
+    out = run_batch(Batch(base, {"plant.mass": [heavy.mass], "controller.model": model}))
+    single = simulate(base.with_(plant=heavy, controller=FeedbackLinearization(
+        compensate=False, model=PAPER_QUADROTOR),
+        initial=InitialCondition(thrust=heavy.hover_thrust)))
+    assert_same_metrics(out.metrics(0), single.metrics)

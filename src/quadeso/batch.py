@@ -277,7 +277,8 @@ def _pack_chunk(base: Scenario, values: dict[str, np.ndarray], offset: int) -> C
     if any(name.startswith("plant.") for name in values):
         # What the single path derives from the plant follows it: the controller's model when
         # it has none of its own, and the hover thrust when no initial thrust is given.
-        base.controller.follow_plant(params["control"], params["plant"])
+        if "controller.model" not in values:
+            base.controller.follow_plant(params["control"], params["plant"])
         if (isinstance(base.controller, FeedbackLinearization) and base.initial.thrust is None
                 and "initial.thrust" not in values):
             thrust = params["plant"]["mass"] * params["plant"]["gravity"]
