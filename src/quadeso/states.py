@@ -1,9 +1,13 @@
-"""Names, units and frames of every state and signal, written once.
+"""The paper's extended state (9) and the names of its outputs, written once.
 
-The plant state is the 14-dimensional extended state of eq. (9) of the paper, in the paper's order.
-Positions are in the earth-fixed frame F_e (z up); the attitude is given by the Euler angles roll
-phi, pitch theta and yaw psi of the body frame F_b, which the paper's model (4)-(6) treats as
-having the body angular accelerations as second derivatives.
+The extended state is the 14-dimensional state of eq. (9) in the paper's order: the plant's 12
+states with the thrust zeta and its rate xi (the dynamic extension (8)) after the velocities.
+quadeso's loop keeps the 12 in the plant block (:class:`quadeso.blocks.plant.X`) and (zeta, xi)
+in the feedback-linearization controller; the paper's model (:mod:`quadeso.dynamics`) and the
+analysis of results use this layout.  Positions are in the earth-fixed frame F_e (z up); the
+attitude is given by the Euler angles roll phi, pitch theta and yaw psi of the body frame F_b,
+which the paper's model (4)-(6) treats as having the body angular accelerations as second
+derivatives.
 """
 
 from __future__ import annotations
@@ -46,16 +50,8 @@ N_TRANSLATIONAL = 3
 RELATIVE_DEGREE: tuple[int, ...] = (4, 4, 4, 2)
 """Relative degree of each output after the thrust is delayed by the double integrator (8)."""
 
-OUTPUT_STATE: tuple[S, ...] = (S.X, S.Y, S.Z, S.PSI)
-"""Plant state that is the measured output of each axis."""
-
 AXIS_UNITS: tuple[str, ...] = ("m", "m", "m", "rad")
 """Unit of each output; its r-th derivative (the linearized input v) has unit/s^r."""
 
-INPUT_NAMES: tuple[str, ...] = ("u1_ddot", "tau_phi", "tau_theta", "tau_psi")
-"""Inputs u_bar of the extended plant (8): thrust acceleration [N/s^2] and torques [N m]."""
-
 DISTURBANCE_CHANNELS: tuple[str, ...] = ("Tx", "Ty", "Tz", "Tphi", "Ttheta", "Tpsi")
 """External disturbance channels: forces [N] in the earth frame, then torques [N m]."""
-
-N_DIST_CHANNELS = 6
