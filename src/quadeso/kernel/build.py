@@ -93,6 +93,19 @@ _LOADED: dict[Composition, ModuleType] = {}
 _LOCK = threading.Lock()
 
 
+def _write_source(folder: Path, name: str, source: str) -> Path:
+    """``folder/name.py`` holding ``source`` (written once, atomically)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.py"
+    if not path.exists():
+        # Written under a temporary name and renamed, so a reader never sees half a file.
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(source)
+        os.replace(tmp, path)
+    return path
+
+
 def kernel_for(comp: Composition) -> ModuleType:
     """The loaded module of the loop of ``comp`` (generated on first use)."""
     with _LOCK:
@@ -104,15 +117,12 @@ def kernel_for(comp: Composition) -> ModuleType:
         digest = hashlib.sha256((_FINGERPRINT[0] + source).encode()).hexdigest()[:20]
         control = comp.control.rsplit(".", 1)[-1]
         name = f"quadeso_loop_{control}_{'sampled' if comp.sampled else 'continuous'}_{digest}"
-        folder = cache_dir()
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{name}.py"
-        if not path.exists():
-            # Written under a temporary name and renamed, so a reader never sees half a file.
-            fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(source)
-            os.replace(tmp, path)
+        try:
+            path = _write_source(cache_dir(), name, source)
+        except OSError:
+            # An unwritable cache folder costs the cache, not the run.
+            path = _write_source(Path(tempfile.gettempdir()) / f"quadeso-kernels-{os.getuid()}",
+                                 name, source)
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
