@@ -22,9 +22,8 @@ def test_matches_the_estimation_block_in_the_loop(rng):
     z = p.z0.copy()
     z[:kernel.NP] += rng.normal(size=kernel.NP) * 0.1
     z[kernel.OE:kernel.OE + 5] = rng.normal(size=5)
-    dz, _ = kernel.rhs(0.3, z, *p.args(), kernel.scratch(*p.args()[1:]))
     sig = np.zeros(kernel.N_SIG)
-    kernel.signals_at(0.3, z, p.s0, *p.args(), sig)
+    dz, _ = kernel.evaluate(0.3, z, p.s0, *p.args(), kernel.scratch(*p.args()[1:]), sig)
     xhat = z[kernel.OE:kernel.OE + 5]
     expected = eso.derivative(xhat, z[X.X], sig[kernel.SIG_V])
     np.testing.assert_allclose(dz[kernel.OE:kernel.OE + 5], expected, rtol=1e-12)

@@ -79,9 +79,10 @@ def _python_control_run(scenario: Scenario) -> float:
     packed = pack(scenario, kernel)
     args = packed.args()
     buf = kernel.scratch(*args[1:])
+    sig, no_s = np.zeros(kernel.N_SIG), np.zeros(0)
 
     def update(t, z, u, params):
-        return kernel.rhs(t, z, *args, buf)[0]
+        return kernel.evaluate(t, z, no_s, *args, buf, sig)[0]
 
     sys_ = control.nlsys(update, None, states=kernel.NZ, inputs=0, outputs=kernel.NZ,
                          name="loop")

@@ -119,7 +119,7 @@ def _true_eso_state(scenario: Scenario, kernel: ModuleType,
     sig = np.zeros(kernel.N_SIG)
     for _ in range(3):
         z0, s0 = initial_states(scenario, kernel, eso0)
-        kernel.signals_at(0.0, z0, s0, *args, sig)
+        kernel.evaluate(0.0, z0, s0, *args, kernel.scratch(*args[1:]), sig)
         d = lumped_disturbance_at(scenario, 0.0, z0, s0, sig, kernel)
         for j in range(estimation.N_AXES):
             if axes[j]:

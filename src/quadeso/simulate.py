@@ -90,9 +90,10 @@ def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
 
     args = packed.args()
     buf = kernel.scratch(*args[1:])
+    sig_now, no_s = np.zeros(kernel.N_SIG), np.zeros(0)
 
     def fun(t: float, z: np.ndarray) -> np.ndarray:
-        dz, code = kernel.rhs(t, z, *args, buf)
+        dz, code = kernel.evaluate(t, z, no_s, *args, buf, sig_now)
         if code != st.OK:
             raise _Stop(code, t)
         return dz
@@ -126,7 +127,7 @@ def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
     sig = np.zeros((len(t), kernel.N_SIG))
     empty = np.zeros(0)
     for i in range(len(t)):
-        kernel.signals_at(float(t[i]), z[i], empty, *args, sig[i])
+        kernel.evaluate(float(t[i]), z[i], empty, *args, buf, sig[i])
     if len(t):
         ref = sig[:, kernel.SIG_REF:kernel.SIG_REF + 4]
         x = z[:, :kernel.NP]

@@ -330,40 +330,28 @@ def scratch(pa, ps, pd, pr, pe, pc):
 
 
 @jit
-def rhs(t, z, pp, pa, ps, pd, pr, pe, pc, buf):
-    """Continuous execution: (dz/dt, status) at (t, z), for adaptive integrators.
+def evaluate(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
+    """The loop at (t, z, s) outside the integrator: (dz/dt, status), signals into ``out``.
 
-    ``buf`` is a scratch from :func:`scratch` for these parameters, reused across calls (the
-    blocks' caches are keyed by time, and the bus holds nothing else between calls).
+    Parameters as in :func:`run`; ``buf`` is a scratch from :func:`scratch` for them (it may be
+    reused across calls: the blocks' caches are keyed by time and the bus holds nothing else),
+    ``out`` (N_SIG,) receives the recorded signals.  In continuous execution dz/dt is what
+    adaptive integrators need; in sampled execution this is the first control sample taken at
+    (t, z, s), with s left unchanged, and dz/dt is the plant's with the command just computed.
     """
     w = buf[0]
-    status = rhs_into(t, z, pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], w["wa"], w["ws"],
-                      w["wd"], w["wr"], w["we"], w["wc"], w["bus"], w["z_next"])
-    return buf[0]["z_next"].copy(), status
-
-
-@jit
-def signals_at(t, z, s, pp1, pa1, ps1, pd1, pr1, pe1, pc1, out):
-    """Write the recorded signals at (t, z, s) into ``out`` (N_SIG,); return the status.
-
-    In sampled execution this is the first control sample taken at (t, z, s) (s unchanged).
-    Parameters as in :func:`run`.
-    """
-    pp, pa, ps, pd, pr, pe, pc = pp1[0], pa1[0], ps1[0], pd1[0], pr1[0], pe1[0], pc1[0]
-    buf = new_scratch(pa, ps, pd, pr, pe, pc)
-    w = buf[0]
-    dz = np.zeros(NZ)
+    dz = w["z_next"]
     if SAMPLED:
         hist = np.zeros((1, NM))
         s_copy = s.copy()
-        status = sample_into(t, z, s_copy, 0, 0, 0.0, pp, ps, pd, pr, pe, pc, w["ws"], w["wd"],
-                             w["wr"], w["we"], w["wc"], w["bus"], hist)
+        status = sample_into(t, z, s_copy, 0, 0, 0.0, pp[0], ps[0], pd[0], pr[0], pe[0], pc[0],
+                             w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"], hist)
         if status == st.OK:
-            status = plant_rhs_into(t, z, pp, pa, pd, pr, w["wa"], w["wd"], w["wr"], w["bus"],
-                                    dz)
+            status = plant_rhs_into(t, z, pp[0], pa[0], pd[0], pr[0], w["wa"], w["wd"],
+                                    w["wr"], w["bus"], dz)
     else:
-        status = rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, w["wa"], w["ws"], w["wd"], w["wr"],
-                          w["we"], w["wc"], w["bus"], dz)
-    store_signals(buf[0]["bus"], out)
-    return status
+        status = rhs_into(t, z, pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], w["wa"],
+                          w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"], dz)
+    store_signals(w["bus"], out)
+    return buf[0]["z_next"].copy(), status
 '''
