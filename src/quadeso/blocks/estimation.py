@@ -86,7 +86,7 @@ class EsoSettings:
         Used in sampled execution only.  Forward Euler is the default: with the paper's
         omega_q = 70 rad/s and SF-ESO, the exact ZOH form makes the sampled loop's linear
         model unstable at 500 Hz (largest eigenvalue modulus 1.0075; stable from about
-        2 kHz), while forward Euler keeps it stable (0.9955).
+        1.5 kHz), while forward Euler keeps it stable (0.9955).
     """
 
     omega_q: float = 70.0
