@@ -102,9 +102,9 @@ def _add_reading_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--measurement-delay", type=int, default=0,
                    help="samples by which measurements arrive late (sampled; default 0)")
     p.add_argument("--eso-discretization", choices=[e.value for e in Discretization],
-                   default=Discretization.EULER.value,
+                   default=None,
                    help="sampled ESO: exact zero-order hold or forward Euler "
-                        "(default: %(default)s)")
+                        f"(default: {EsoSettings().discretization.value})")
 
 
 def _overrides(args: argparse.Namespace) -> dict:
@@ -118,7 +118,9 @@ def _overrides(args: argparse.Namespace) -> dict:
         settings["dt"] = args.dt
     if args.duration is not None:
         settings["duration"] = args.duration
-    eso = {"discretization": Discretization(args.eso_discretization)}
+    eso = {}
+    if args.eso_discretization is not None:
+        eso["discretization"] = Discretization(args.eso_discretization)
     if args.omega_q is not None:
         eso["omega_q"] = args.omega_q
     settings["eso"] = EsoSettings(**eso)
