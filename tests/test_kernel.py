@@ -115,4 +115,11 @@ def test_a_new_controller_is_one_module_and_one_registration(tmp_path, monkeypat
     assert "HOLD" in text and "Reduction" not in text
     paths = experiment_figures(rep.runs, tmp_path)
     assert {p.name for p in paths} == {"fig2_hover.png", "circle_time.png", "fig3_circle.png"}
+    # Editing the controller's own file gives its loop a new name (no stale compiled code).
+    from quadeso.kernel.build import kernel_name
+
+    comp = composition(experiment_config("hover", "hold"))
+    before = kernel_name(comp)
+    (tmp_path / "hold_controller.py").write_text(textwrap.dedent(HOLD_MODULE) + "\n# edited\n")
+    assert kernel_name(comp) != before
     sys.modules.pop("hold_controller", None)

@@ -71,7 +71,7 @@ def pack_params(scenario: Scenario) -> dict[str, np.ndarray]:
     }
 
 
-def initial_states(scenario: Scenario, kernel: ModuleType,
+def initial_states(scenario: Scenario,
                    eso0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(z0, s0) of the scenario, with ESO initial state ``eso0`` (zero if None)."""
     x0 = plant.initial_state(scenario.initial.position, scenario.initial.yaw)
@@ -91,7 +91,7 @@ def pack(scenario: Scenario, kernel: ModuleType | None = None) -> Packed:
     eso0 = None
     if scenario.estimator is not None and scenario.estimator.init is EsoInit.TRUE:
         eso0 = _true_eso_state(scenario, kernel, params)
-    z0, s0 = initial_states(scenario, kernel, eso0)
+    z0, s0 = initial_states(scenario, eso0)
     return Packed(params, z0, s0)
 
 
@@ -118,7 +118,7 @@ def _true_eso_state(scenario: Scenario, kernel: ModuleType,
     args = tuple(params[k].reshape(1) for k in BLOCK_KINDS)
     sig = np.zeros(kernel.N_SIG)
     for _ in range(3):
-        z0, s0 = initial_states(scenario, kernel, eso0)
+        z0, s0 = initial_states(scenario, eso0)
         kernel.evaluate(0.0, z0, s0, *args, kernel.scratch(*args[1:]), sig)
         d = lumped_disturbance_at(scenario, 0.0, z0, s0, sig, kernel)
         for j in range(estimation.N_AXES):

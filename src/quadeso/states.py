@@ -36,12 +36,6 @@ class S(IntEnum):
 
 N_STATES = 14
 
-STATE_UNITS: dict[S, str] = {
-    S.X: "m", S.VX: "m/s", S.Y: "m", S.VY: "m/s", S.Z: "m", S.VZ: "m/s",
-    S.ZETA: "N", S.XI: "N/s", S.PHI: "rad", S.DPHI: "rad/s", S.THETA: "rad",
-    S.DTHETA: "rad/s", S.PSI: "rad", S.DPSI: "rad/s",
-}
-
 AXES: tuple[str, ...] = ("x", "y", "z", "psi")
 """The four controlled outputs h = [x, y, z, psi] of eq. (9), in this order everywhere."""
 

@@ -24,7 +24,7 @@ def _real(name: str, value: object) -> float:
     return out
 
 
-def check_finite(name: str, value: object, unit: str = "") -> float:
+def check_finite(name: str, value: object) -> float:
     """``value`` as a float; ConfigError unless it is a finite real number."""
     return _real(name, value)
 

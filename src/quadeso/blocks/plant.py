@@ -67,7 +67,6 @@ INPUT: tuple[SignalInfo, ...] = (
     SignalInfo("tau_theta", "N m", "pitch torque"),
     SignalInfo("tau_psi", "N m", "yaw torque"),
 )
-N_INPUT = 4
 
 OUTPUT_INDEX = (int(X.X), int(X.Y), int(X.Z), int(X.PSI))
 """State that is the controlled output of each axis x, y, z, psi."""

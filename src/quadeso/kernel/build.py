@@ -41,12 +41,15 @@ class Composition:
     metrics: str
     sampled: bool
 
+    def modules(self) -> tuple[str, ...]:
+        """Import paths of the eight block modules."""
+        return (self.plant, self.actuation, self.sensing, self.disturbance, self.reference,
+                self.estimation, self.control, self.metrics)
+
     @property
     def description(self) -> str:
         """One line naming the blocks and the execution."""
-        names = [m.rsplit(".", 1)[-1] for m in (self.plant, self.actuation, self.sensing,
-                                                 self.disturbance, self.reference,
-                                                 self.estimation, self.control, self.metrics)]
+        names = [m.rsplit(".", 1)[-1] for m in self.modules()]
         return f"{', '.join(names)}; {'sampled' if self.sampled else 'continuous'} execution"
 
     def source(self) -> str:
@@ -88,6 +91,7 @@ def _code_fingerprint() -> str:
     return digest.hexdigest()
 
 
+_PACKAGE_ROOT = str(Path(quadeso.__file__).parent)
 _FINGERPRINT: list[str] = []
 _LOADED: dict[Composition, ModuleType] = {}
 _LOCK = threading.Lock()
@@ -106,17 +110,32 @@ def _write_source(folder: Path, name: str, source: str) -> Path:
     return path
 
 
+def kernel_name(comp: Composition, source: str | None = None) -> str:
+    """File stem of the loop of ``comp``: it hashes the loop's source and the compiled code's.
+
+    A block module outside the package (a user's controller) is not in the package's
+    fingerprint, so its own source goes into the hash too.
+    """
+    if not _FINGERPRINT:
+        _FINGERPRINT.append(_code_fingerprint())
+    source = comp.source() if source is None else source
+    digest = hashlib.sha256((_FINGERPRINT[0] + source).encode())
+    for module in comp.modules():
+        spec = importlib.util.find_spec(module)
+        if spec is not None and spec.origin and not spec.origin.startswith(_PACKAGE_ROOT):
+            digest.update(Path(spec.origin).read_bytes())
+    control = comp.control.rsplit(".", 1)[-1]
+    execution = "sampled" if comp.sampled else "continuous"
+    return f"quadeso_loop_{control}_{execution}_{digest.hexdigest()[:20]}"
+
+
 def kernel_for(comp: Composition) -> ModuleType:
     """The loaded module of the loop of ``comp`` (generated on first use)."""
     with _LOCK:
         if comp in _LOADED:
             return _LOADED[comp]
-        if not _FINGERPRINT:
-            _FINGERPRINT.append(_code_fingerprint())
         source = comp.source()
-        digest = hashlib.sha256((_FINGERPRINT[0] + source).encode()).hexdigest()[:20]
-        control = comp.control.rsplit(".", 1)[-1]
-        name = f"quadeso_loop_{control}_{'sampled' if comp.sampled else 'continuous'}_{digest}"
+        name = kernel_name(comp, source)
         try:
             path = _write_source(cache_dir(), name, source)
         except OSError:
