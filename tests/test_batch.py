@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quadeso.batch import VARYING, Batch, run_batch
-from quadeso.errors import ConfigError
+from quadeso.errors import ConfigError, Interrupted
 from quadeso.experiments import experiment_config
 from quadeso.scenario import InitialCondition
 from quadeso.simulate import simulate
@@ -150,7 +150,9 @@ def test_interrupted_batch_keeps_finished_chunks():
         if done >= 2:
             raise KeyboardInterrupt
 
-    r = run_batch(b, chunk=2, progress=progress)
+    with pytest.raises(Interrupted) as stopped:
+        run_batch(b, chunk=2, progress=progress)
+    r = stopped.value.partial
     assert r.completed == 2
     assert list(r.status) == ["ok", "ok"] + ["not-run"] * 4
 

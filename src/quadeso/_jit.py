@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import numba
 
-jit = numba.njit(cache=True, fastmath=False, error_model="numpy")
+jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 """Decorator for scalar-loop functions of the core (cached to disk after the first compile)."""
 
-jit_parallel = numba.njit(cache=True, parallel=True, fastmath=False, error_model="numpy")
+jit_parallel = numba.njit(cache=True, nogil=True, parallel=True, fastmath=False,
+                          error_model="numpy")
 """Decorator for the batch driver, whose outer loop runs on all cores with ``numba.prange``."""
 
 jit_inline = numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")

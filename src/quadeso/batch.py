@@ -31,12 +31,19 @@ from quadeso.blocks.metrics import metric_values
 from quadeso.compose import BLOCK_KINDS, composition, pack
 from quadeso.design import rk4_amplification
 from quadeso.disturbances import DisturbanceEntry
-from quadeso.errors import ConfigError
+from quadeso.errors import ConfigError, Interrupted
 from quadeso.kernel.build import kernel_for
 from quadeso.result import Metrics, metrics_from_quadrature
-from quadeso.scenario import Scenario
+from quadeso.scenario import MAX_STEPS, Scenario
 from quadeso.signals import MAX_TERMS
 from quadeso.status import Status, status_message, status_of
+from quadeso.watch import (
+    ProgressBar,
+    ProgressOption,
+    check_progress_option,
+    new_control,
+    run_watched,
+)
 
 
 class Rule(StrEnum):
@@ -184,6 +191,10 @@ class Batch:
         if next(iter(lengths.values())) == 0:
             raise ConfigError("the batch is empty (varied fields have 0 scenarios)")
         self._check_base_compatibility(values)
+        for name, arr in values.items():  # elementwise rules now; the rest before running
+            spec = VARYING[name]
+            if spec.rule is not None:
+                _check_rule(name, spec.rule, arr, 0)
         object.__setattr__(self, "_values", values)
 
     def _check_base_compatibility(self, values: dict[str, np.ndarray]) -> None:
@@ -326,7 +337,14 @@ def _check_steps(base: Scenario, dt: np.ndarray, duration: np.ndarray, offset: i
     if bad.any():
         i = int(np.argmax(bad))
         raise _fail(i + offset, "dt", f"= {dt[i]:g} s does not divide duration = "
-                                      f"{duration[i]:g} s ({ratio[i]:.6g} steps)")
+                                      f"{duration[i]:g} s into a whole number >= 1 of steps "
+                                      f"({ratio[i]:.6g} steps)")
+    too_long = ratio > MAX_STEPS
+    if too_long.any():
+        i = int(np.argmax(too_long))
+        raise _fail(i + offset, "duration", f"= {duration[i]:g} s at dt = {dt[i]:g} s is "
+                                            f"{ratio[i]:.3g} steps, more than the "
+                                            f"{MAX_STEPS:.0e} one run may take")
 
 
 def _check_disturbance_entry(p: np.ndarray, offset: int) -> None:
@@ -433,7 +451,8 @@ class BatchResult:
     dt : ndarray (N,)
         RK4 step of each scenario [s].
     completed : int
-        Number of scenarios that ran (all of them unless interrupted).
+        Number of scenarios that ran to their end, whether they succeeded or failed (all of
+        them unless interrupted).
     """
 
     status: np.ndarray
@@ -460,7 +479,8 @@ class BatchResult:
     def failures(self) -> list[str]:
         """One message per failed scenario, naming its index, time and reason."""
         out = []
-        for i in np.flatnonzero((~self.ok) & (self.status != "not-run")):
+        undone = (self.status == "not-run") | (self.status == Status.INTERRUPTED.value)
+        for i in np.flatnonzero((~self.ok) & ~undone):
             msg = status_message(Status(self.status[i]), float(self.t_stop[i]),
                                  float(self.dt[i]))
             out.append(f"scenario {i}: {msg}")
@@ -468,19 +488,24 @@ class BatchResult:
 
 
 def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
-              progress: Callable[[int, int], None] | None = None) -> BatchResult:
+              progress: ProgressOption | Callable[[int, int], None] = None) -> BatchResult:
     """Validate every scenario of ``batch``, then run them all on all cores.
 
     Memory does not grow with the number of steps: only end results are kept.  Scenarios run
-    in chunks of ``chunk``; ``progress(done, total)`` is called after each.  On
-    KeyboardInterrupt the finished chunks are returned (``completed`` < N, the rest "not-run").
+    in chunks of ``chunk``.  ``progress`` is None (a bar when stderr is a terminal and the
+    batch takes more than two seconds), True, False, or a callable ``progress(done, total)``
+    called after each chunk.  Ctrl-C stops the running scenarios within about a millisecond
+    and raises :class:`quadeso.errors.Interrupted`; its ``partial`` is the BatchResult with
+    what finished (``completed`` < N), the scenarios it cut short (status ``interrupted``,
+    metrics up to ``t_stop``) and the rest (``not-run``).
     """
     if not isinstance(batch, Batch):
         raise ConfigError(f"run_batch needs a quadeso Batch, got {type(batch).__name__}")
     if isinstance(chunk, bool) or not isinstance(chunk, int | np.integer) or chunk < 1:
         raise ConfigError(f"chunk must be a whole number >= 1, got {chunk!r}")
-    if progress is not None and not callable(progress):
-        raise ConfigError(f"progress must be a callable (done, total), got {progress!r}")
+    callback = progress if callable(progress) else None
+    option = None if callback is not None else check_progress_option(
+        progress, "progress (None, True, False or a callable (done, total))")
     n = len(batch)
     starts = range(0, n, chunk)
     chunks = [batch.chunk(s, min(n, s + chunk)) for s in starts[:1]]
@@ -493,27 +518,62 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
     s_final = np.zeros((n, kernel.NS))
     max_err = np.zeros((n, 4))
     dt = np.zeros(n)
-    done = 0
+    bar = ProgressBar(n, "batch", "scenario", option)
+    interrupted = False
     try:
         for s in starts:
             stop = min(n, s + chunk)
             c = chunks.pop() if chunks else batch.chunk(s, stop)
             dt[s:stop] = c.dt
-            kernel.integrate_batch(*(c.params[k] for k in BLOCK_KINDS), c.z0, c.s0, c.dt,
-                                   c.n_steps, c.n_sub, c.delay, status[s:stop],
-                                   steps[s:stop], z_final[s:stop], s_final[s:stop],
-                                   max_err[s:stop])
-            done = stop
-            if progress is not None:
-                progress(done, n)
-    except KeyboardInterrupt:
-        pass
+            interrupted = _run_chunk(kernel, c, s, stop, status, steps, z_final, s_final,
+                                     max_err, bar)
+            if interrupted:
+                break
+            if callback is not None:
+                callback(stop, n)
+    except KeyboardInterrupt:  # between chunks or in the callback
+        interrupted = True
+    finally:
+        bar.close()
+    # A scenario the stop request met before its first step did not run.
+    status[(status == st.INTERRUPTED) & (steps == 0)] = st.NOT_RUN
     t_stop = steps * dt
     names = np.array(["not-run" if s == st.NOT_RUN else status_of(s).value for s in status],
                      dtype=object)
     q = metric_values(z_final[:, kernel.OQ:kernel.OQ + kernel.NQ])
     with np.errstate(invalid="ignore", divide="ignore"):
         rms = np.sqrt(q["ise"] / t_stop[:, None])
-    return BatchResult(status=names, t_stop=t_stop, iae=q["iae"].copy(), ise=q["ise"].copy(),
-                       itae=q["itae"].copy(), effort=q["effort"].copy(), max_abs=max_err,
-                       rms=rms, dt=dt, completed=done)
+    done = int(np.count_nonzero((status != st.NOT_RUN) & (status != st.INTERRUPTED)))
+    result = BatchResult(status=names, t_stop=t_stop, iae=q["iae"].copy(), ise=q["ise"].copy(),
+                         itae=q["itae"].copy(), effort=q["effort"].copy(), max_abs=max_err,
+                         rms=rms, dt=dt, completed=done)
+    if interrupted:
+        raise Interrupted(f"batch interrupted after {done} of {n} scenarios", result)
+    return result
+
+
+def _run_chunk(kernel, c: Chunk, start: int, stop: int, status: np.ndarray, steps: np.ndarray,
+               z_final: np.ndarray, s_final: np.ndarray, max_err: np.ndarray,
+               bar: ProgressBar) -> bool:
+    """Run scenarios start..stop-1 in a worker thread; True when Ctrl-C stopped them."""
+    params = tuple(c.params[k] for k in BLOCK_KINDS)
+    if not getattr(kernel.integrate_batch, "signatures", True):
+        # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.
+        one = slice(0, 1)
+        kernel.integrate_batch(*(p[one] for p in params), c.z0[one], c.s0[one], c.dt[one],
+                               np.zeros(1, np.int64), c.n_sub[one], c.delay[one],
+                               np.zeros(1, np.int64), np.zeros(1, np.int64),
+                               np.zeros((1, kernel.NZ)), np.zeros((1, kernel.NS)),
+                               np.zeros((1, 4)), new_control(1))
+    control = new_control(stop - start)
+    total_steps = np.maximum(c.n_steps, 1).astype(float)
+
+    def work() -> None:
+        kernel.integrate_batch(*params, c.z0, c.s0, c.dt, c.n_steps, c.n_sub, c.delay,
+                               status[start:stop], steps[start:stop], z_final[start:stop],
+                               s_final[start:stop], max_err[start:stop], control)
+
+    _, interrupted = run_watched(
+        work, control, lambda: bar.update_to(start + float(np.sum(control[1:] / total_steps))))
+    bar.update_to(stop)
+    return interrupted

@@ -62,7 +62,8 @@ class _MetricsOnly:
         self.kernel = kernel_for(composition(scenario))
         self.packed = pack(scenario, self.kernel)
         k = self.kernel
-        self.empty = (np.zeros((0, k.NZ)), np.zeros((0, k.NS)), np.zeros((0, k.N_SIG)))
+        self.empty = (np.zeros((0, k.NZ)), np.zeros((0, k.NS)), np.zeros((0, k.N_SIG)),
+                      np.zeros(2, np.int64))
 
     def __call__(self) -> float:
         """Run once; return IAE x."""
@@ -290,5 +291,7 @@ def main_bench(quick: bool, dt: float, as_json: bool) -> int:
     data = run_benchmark(quick=quick, dt=dt, log=lambda s: print(s, file=sys.stderr))
     print(format_table(data))
     if as_json:
-        print(json.dumps(data))
+        from quadeso.export import json_safe
+
+        print(json.dumps(json_safe(data), allow_nan=False))
     return 0

@@ -16,10 +16,10 @@ from quadeso.blocks.control import CONTROLLERS
 from quadeso.blocks.control.dfl import Feedback
 from quadeso.blocks.estimation import Discretization, EsoInit, EsoSettings
 from quadeso.disturbances import DISTURBANCE_PRESETS, DisturbanceEntry
-from quadeso.errors import QuadesoError
+from quadeso.errors import ConfigError, Interrupted, QuadesoError
 from quadeso.experiments import DEFAULT_READING, READINGS, Experiment, experiment_config
 from quadeso.scenario import DEFAULT_DT, Execution, InitialCondition
-from quadeso.simulate import Engine
+from quadeso.simulate import DEFAULT_MEMORY_BUDGET, Engine
 
 EXIT_USAGE = 2
 EXIT_SIMULATION_FAILED = 3
@@ -163,82 +163,163 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disturbance", choices=list(DISTURBANCE_PRESETS), default="paper",
                    help="eq. (31) or none (default: %(default)s)")
     _add_reading_options(p)
-    p.add_argument("--out", type=Path, default=None, help="write time series and figures here")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder for the time-series CSV and figures (default: write none)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
+    p.add_argument("--record-every", type=int, default=None,
+                   help="store every k-th RK4 grid point of the time series (default 1)")
+    p.add_argument("--metrics-only", action="store_true",
+                   help="record no time series: metrics in constant memory, for long runs")
+    p.add_argument("--memory-budget", type=_number("positive"),
+                   default=DEFAULT_MEMORY_BUDGET / 2**30,
+                   help="refuse a run whose recorded series need more [GiB] "
+                        "(default: %(default)g)")
 
     p = sub.add_parser("interpretations",
                        help="how close every reading of the paper's open choices gets")
-    p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT)
+    p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT,
+                   help="RK4 step [s] of every run (default: %(default)g)")
     p.add_argument("--out", type=Path, default=None, help="write interpretations.md/json here")
 
-    p = sub.add_parser("bench", help="time quadeso against solve_ivp, python-control and C")
+    p = sub.add_parser("bench", help="time quadeso against solve_ivp and python-control")
     p.add_argument("--quick", action="store_true", help="fewer repeats and batch sizes")
-    p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT)
+    p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT,
+                   help="RK4 step [s] of the timed runs (default: %(default)g)")
     p.add_argument("--json", action="store_true", help="print the results as one JSON line")
     return parser
 
 
+def _prepare_out(path: Path | None, names: list[str]):
+    """Check an output folder before computing (None when no files are written)."""
+    if path is None:
+        return None
+    from quadeso.output import prepare_output_dir
+
+    return prepare_output_dir(path, names)
+
+
+def _discard(out) -> None:
+    if out is not None:
+        out.discard_if_empty()
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from quadeso.reproduce import run_paper, write_outputs
+    from quadeso.reproduce import output_names, run_paper, write_outputs
 
     settings = _overrides(args)
-    _warm_core([_scenario(e, c, settings) for e in ("hover",) for c in ("sf", "sf-eso")])
-    start = time.perf_counter()
-    rep = run_paper(args.engine, **settings)
-    elapsed = time.perf_counter() - start
+    scenarios = [_scenario(e, c, settings) for e in ("hover", "circle") for c in ("sf", "sf-eso")]
+    out = _prepare_out(args.out, output_names(figures=not args.no_figures, csv=not args.no_csv))
+    code = 0
+    try:
+        _warm_core(scenarios[:2])
+        start = time.perf_counter()
+        try:
+            rep = run_paper(args.engine, **settings)
+        except Interrupted as stop:
+            rep, code = stop.partial, EXIT_INTERRUPTED
+        elapsed = time.perf_counter() - start
+    except BaseException:
+        _discard(out)
+        raise
     print(rep.format_tables())
-    failed = [f"{e.value}/{c}: {r.message}" for (e, c), r in rep.runs.items() if not r.ok]
-    for line in failed:
-        print(f"warning: {line}", file=sys.stderr)
-    paths = write_outputs(rep, args.out, figures=not args.no_figures, csv=not args.no_csv)
-    print(f"4 runs in {elapsed:.2f} s ({args.engine}); wrote {len(paths)} files to {args.out}/")
-    return EXIT_SIMULATION_FAILED if failed else 0
+    for e, c in rep.failed:
+        print(f"quadeso reproduce: {e.value}/{c} failed: {rep.runs[e, c].message}",
+              file=sys.stderr)
+    paths = write_outputs(rep, out, figures=not args.no_figures, csv=not args.no_csv)
+    done = sum(r.ok for r in rep.runs.values())
+    print(f"{done} of {len(scenarios)} runs completed in {elapsed:.2f} s ({args.engine}); "
+          f"wrote {len(paths)} files to {args.out}/")
+    if code:
+        print("quadeso reproduce: interrupted; the tables and files hold the runs that "
+              "finished", file=sys.stderr)
+        return code
+    return EXIT_SIMULATION_FAILED if rep.failed else 0
 
 
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from quadeso.simulate import simulate
-
-    overrides = _overrides(args)
-    overrides["disturbance"] = DISTURBANCE_PRESETS[args.disturbance]()
-    scenario = _scenario(args.experiment, args.controller, overrides)
-    _warm_core([scenario])
-    start = time.perf_counter()
-    result = simulate(scenario, args.engine)
-    elapsed = time.perf_counter() - start
+def _print_metrics(result, header: str) -> None:
     m = result.metrics
-    print(f"{args.experiment} / {result.label} / {scenario.execution.value}: "
-          f"{result.message} ({elapsed:.3f} s, {args.engine})")
+    print(header)
     print(f"{'':8s}" + "".join(f"{a:>12s}" for a in m.iae))
     for name in ("iae", "ise", "itae", "rms", "max_abs", "effort"):
         values = getattr(m, name)
         print(f"{name:8s}" + "".join(f"{values[a]:12.5g}" for a in values))
-    if args.out is not None:
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from quadeso.simulate import check_run, simulate
+
+    overrides = _overrides(args)
+    overrides["disturbance"] = DISTURBANCE_PRESETS[args.disturbance]()
+    if args.record_every is not None:
+        overrides["record_every"] = args.record_every
+    if args.metrics_only:
+        overrides["record"] = False
+    scenario = _scenario(args.experiment, args.controller, overrides)
+    if args.metrics_only and args.out is not None:
+        raise ConfigError("--out writes time series and figures, and --metrics-only records "
+                          "none; drop one of them")
+    stem = f"{args.experiment}_{args.controller}"
+    out = _prepare_out(args.out, [f"{stem}.csv", f"{stem}_time.png", f"{stem}_eso.png"])
+    budget = args.memory_budget * 2**30
+    check_run(scenario, args.engine, budget)
+    code = 0
+    try:
+        _warm_core([scenario])
+        start = time.perf_counter()
+        try:
+            result = simulate(scenario, args.engine, memory_budget=budget)
+        except Interrupted as stop:
+            result, code = stop.partial, EXIT_INTERRUPTED
+        elapsed = time.perf_counter() - start
+    except BaseException:
+        _discard(out)
+        raise
+    _print_metrics(result, f"{args.experiment} / {result.label} / {scenario.execution.value}: "
+                           f"{result.message} ({elapsed:.3f} s, {args.engine})")
+    if out is not None:
         from quadeso.export import write_timeseries_csv
         from quadeso.plots import single_run_figures
 
-        stem = f"{args.experiment}_{args.controller}"
-        write_timeseries_csv(result, args.out / f"{stem}.csv")
-        single_run_figures(result, args.out, stem)
-        print(f"wrote {args.out}/{stem}.csv and figures")
+        paths = [write_timeseries_csv(result, out / f"{stem}.csv")]
+        paths += single_run_figures(result, out, stem)
+        print(f"wrote {', '.join(p.name for p in paths)} to {args.out}/")
     if args.json:
-        print(json.dumps({**m.as_dict(), "status": result.status.value,
-                          "message": result.message, "t_stop": result.t_stop,
-                          "wall_time_s": elapsed}))
+        from quadeso.export import json_safe
+
+        print(json.dumps(json_safe({**result.metrics.as_dict(), "status": result.status.value,
+                                    "message": result.message, "t_stop": result.t_stop,
+                                    "wall_time_s": elapsed}), allow_nan=False))
+    if code:
+        print(f"quadeso simulate: {result.message}", file=sys.stderr)
+        return code
     return 0 if result.ok else EXIT_SIMULATION_FAILED
 
 
 def _cmd_interpretations(args: argparse.Namespace) -> int:
     from quadeso.export import write_json
+    from quadeso.output import atomic_write_text
     from quadeso.reproduce import format_interpretation_markdown, interpretation_table
 
-    rows = interpretation_table(progress=lambda s: print(s, file=sys.stderr), dt=args.dt)
+    out = _prepare_out(args.out, ["interpretations.md", "interpretations.json"])
+    code = 0
+    try:
+        try:
+            rows = interpretation_table(progress=lambda s: print(s, file=sys.stderr),
+                                        dt=args.dt)
+        except Interrupted as stop:
+            rows, code = stop.partial, EXIT_INTERRUPTED
+    except BaseException:
+        _discard(out)
+        raise
     text = format_interpretation_markdown(rows)
     print(text)
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "interpretations.md").write_text(text + "\n")
-        write_json({"rows": rows}, args.out / "interpretations.json")
-    return 0
+    if out is not None:
+        atomic_write_text(out / "interpretations.md", text + "\n")
+        write_json({"rows": rows, "complete": not code}, out / "interpretations.json")
+    if code:
+        print(f"quadeso interpretations: interrupted after {len(rows)} rows; they are shown "
+              f"above", file=sys.stderr)
+    return code
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
+import math
+from enum import Enum
+from pathlib import Path, PurePath
+from typing import Any
 
 import numpy as np
 
+from quadeso.output import atomic_write, atomic_write_text, ensure_folder
 from quadeso.result import SimulationResult
 from quadeso.states import AXES
 
@@ -30,15 +34,64 @@ def timeseries_columns(result: SimulationResult) -> tuple[list[str], np.ndarray]
 
 
 def write_timeseries_csv(result: SimulationResult, path: Path) -> Path:
-    """Write every stored signal of ``result`` as CSV with a header row."""
+    """Write every stored signal of ``result`` as CSV with a header row.
+
+    The file appears complete or not at all (see :func:`quadeso.output.atomic_write`); a
+    result without recorded rows gives the header alone.  A missing folder is created.
+    """
     names, table = timeseries_columns(result)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
-    return path
+    path = Path(path)
+    ensure_folder(path.parent)
+    return atomic_write(path, lambda tmp: np.savetxt(
+        tmp, table, delimiter=",", header=",".join(names), comments="", fmt="%.10g"))
 
 
-def write_json(data: dict, path: Path) -> Path:
-    """Write ``data`` as indented JSON."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
-    return path
+def json_safe(obj: Any) -> Any:
+    """``obj`` as plain JSON data, with every non-finite float replaced by None.
+
+    Handles dicts (keys become str, int, float, bool or None), lists, tuples, sets, numpy
+    scalars and arrays, enums (by value) and paths (as text), recursively.  NaN and +-inf,
+    also inside numpy arrays, become None, so ``json.dumps(json_safe(obj), allow_nan=False)``
+    gives strict JSON.  Other objects are returned unchanged.
+    """
+    if isinstance(obj, bool) or obj is None:
+        return obj
+    if isinstance(obj, Enum):
+        return json_safe(obj.value)
+    if isinstance(obj, str):
+        return str(obj)
+    if isinstance(obj, float):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, int):
+        return int(obj)
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        return json_safe(obj.item())
+    if isinstance(obj, dict):
+        return {_json_key(k): json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, PurePath):
+        return str(obj)
+    return obj
+
+
+def _json_key(key: Any) -> str | int | float | bool | None:
+    """A dict key json.dumps accepts, keeping its meaning."""
+    key = json_safe(key)
+    if key is None or isinstance(key, str | int | float | bool):
+        return key
+    return str(key)
+
+
+def write_json(data: Any, path: Path) -> Path:
+    """Write ``data`` as indented, strict JSON (non-finite floats become ``null``).
+
+    The file appears complete or not at all (see :func:`quadeso.output.atomic_write`).  A
+    missing folder is created.
+    """
+    text = json.dumps(json_safe(data), indent=2, sort_keys=False, allow_nan=False) + "\n"
+    path = Path(path)
+    ensure_folder(path.parent)
+    return atomic_write_text(path, text)

@@ -96,11 +96,27 @@ def disturbance_estimate(result: SimulationResult, title: str,
 
 
 def save(fig: plt.Figure, path: Path) -> Path:
-    """Save and close a figure."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    """Save a figure as PNG and close it, also when saving fails.
+
+    The file appears complete or not at all (see :func:`quadeso.output.atomic_write`); a
+    missing folder is created.
+    """
+    from quadeso.output import atomic_write, ensure_folder
+
+    try:
+        path = Path(path)
+        ensure_folder(path.parent)
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
+    finally:
+        plt.close(fig)
+
+
+MIN_PLOT_SAMPLES = 2
+"""Fewest recorded samples a run needs to be drawn (one point makes no curve)."""
+
+EXPERIMENT_FIGURES = ("fig2_hover.png", "circle_time.png", "fig3_circle.png",
+                      "eso_disturbance_hover.png")
+"""Every file name :func:`experiment_figures` may write."""
 
 
 def experiment_figures(runs: Mapping[tuple[Experiment, str], SimulationResult],
@@ -108,10 +124,18 @@ def experiment_figures(runs: Mapping[tuple[Experiment, str], SimulationResult],
     """Figures 2 and 3, the circle's time response and the disturbance estimate.
 
     ``runs`` is keyed by (experiment, controller name) and may hold any controllers; each
-    figure shows every controller that ran.
+    figure shows every controller that reached its final time.  Runs that stopped early are
+    left out, and a figure none of whose runs succeeded is not written.
+
+    Returns
+    -------
+    list of Path
+        The figures written (a subset of :data:`EXPERIMENT_FIGURES`).
     """
-    hover = {r.label: r for (e, _), r in runs.items() if e is Experiment.HOVER}
-    circle = {r.label: r for (e, _), r in runs.items() if e is Experiment.CIRCLE}
+    out = Path(out)
+    good = {k: r for k, r in runs.items() if r.ok and len(r.t) >= MIN_PLOT_SAMPLES}
+    hover = {r.label: r for (e, _), r in good.items() if e is Experiment.HOVER}
+    circle = {r.label: r for (e, _), r in good.items() if e is Experiment.CIRCLE}
     paths = []
     if hover:
         paths.append(save(time_response(hover, "Fig. 2: hover, time response"),
@@ -132,7 +156,19 @@ def experiment_figures(runs: Mapping[tuple[Experiment, str], SimulationResult],
 
 
 def single_run_figures(result: SimulationResult, out: Path, stem: str) -> list[Path]:
-    """Time response (and the disturbance estimate if an ESO ran) of one run."""
+    """Time response (and the disturbance estimate if an ESO ran) of one run.
+
+    A run that stopped early is drawn up to where it stopped, which shows how it failed; a
+    run with fewer than :data:`MIN_PLOT_SAMPLES` recorded samples gives no figure.
+
+    Returns
+    -------
+    list of Path
+        The figures written: ``{stem}_time.png`` and, with an ESO, ``{stem}_eso.png``.
+    """
+    if len(result.t) < MIN_PLOT_SAMPLES:
+        return []
+    out = Path(out)
     paths = [save(time_response({result.label: result}, stem), out / f"{stem}_time.png")]
     ctrl = result.scenario.controller
     if ctrl.needs_estimator and ctrl.has_linearized_input:

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field, fields, replace
 from enum import StrEnum
 from typing import Any
 
+import numpy as np
+
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.control.dfl import FeedbackLinearization
 from quadeso.blocks.estimation import EsoSettings, check_step
@@ -98,9 +100,20 @@ def default_dt(control_rate: float | None = None) -> float:
     return period / math.ceil(period / DEFAULT_DT - 1e-9)
 
 
+MAX_STEPS = 10**12
+"""Most RK4 steps one run may take (about a week of compiled loop on one core)."""
+
+
 def whole_steps(duration: float, dt: float, what: str = "duration") -> int:
-    """Duration / dt as an int; ConfigError when it is not a whole number."""
+    """Duration / dt as an int; ConfigError unless it is a whole number in 1..MAX_STEPS."""
     n = duration / dt
+    if math.isfinite(n) and n > MAX_STEPS:
+        raise ConfigError(f"{what} = {duration:g} s at dt = {dt:g} s is {n:.3g} steps, more than "
+                          f"the {MAX_STEPS:.0e} one run may take; shorten the {what} or enlarge "
+                          f"dt")
+    if math.isfinite(n) and round(n) < 1:
+        raise ConfigError(f"{what} = {duration:g} s is shorter than one step dt = {dt:g} s; "
+                          f"a run needs at least one step")
     if not math.isfinite(n) or abs(n - round(n)) > 1e-9 * max(1.0, n):
         raise ConfigError(
             f"dt = {dt:g} s does not divide {what} = {duration:g} s ({n:.6g} steps); a "
@@ -129,6 +142,9 @@ class Scenario:
         RK4 step [s] (also the grid on which time series are stored).
     record_every : int
         Store every k-th grid point of the time series.
+    record : bool
+        False keeps the metrics, the status and the final state only, in memory that does not
+        grow with the duration (for long runs); the time series are then empty.
     execution : Execution
     control_rate : float or None
         Rate of controller and observer [Hz] in sampled execution (required there, refused in
@@ -146,6 +162,7 @@ class Scenario:
     duration: float = DEFAULT_DURATION
     dt: float = DEFAULT_DT
     record_every: int = 1
+    record: bool = True
     execution: Execution = Execution.CONTINUOUS
     control_rate: float | None = None
     measurement_delay: int = 0
@@ -190,6 +207,10 @@ class Scenario:
 
     def with_(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated again)."""
+        unknown = sorted(set(changes) - set(SCENARIO_FIELDS))
+        if unknown:
+            raise ConfigError(f"Scenario has no field {unknown[0]!r}; fields: "
+                              f"{', '.join(SCENARIO_FIELDS)}")
         return replace(self, **changes)
 
     def validate(self) -> None:
@@ -200,6 +221,9 @@ class Scenario:
         whole_steps(self.duration, self.dt)
         object.__setattr__(self, "record_every", check_int("record_every", self.record_every,
                                                            minimum=1))
+        if not isinstance(self.record, bool | np.bool_):
+            raise ConfigError(f"record must be True or False, got {self.record!r}")
+        object.__setattr__(self, "record", bool(self.record))
         object.__setattr__(self, "measurement_delay", check_int(
             "measurement_delay", self.measurement_delay, minimum=0))
         if self.sampled:

@@ -3,17 +3,26 @@
 from __future__ import annotations
 
 import importlib
+import math
 from enum import StrEnum
 
 import numpy as np
 
 from quadeso import status as st
 from quadeso.compose import composition, pack
-from quadeso.errors import ConfigError
+from quadeso.errors import ConfigError, Interrupted
 from quadeso.kernel.build import kernel_for
 from quadeso.result import SimulationResult, metrics_from_quadrature, signal_table
 from quadeso.scenario import Scenario
 from quadeso.status import Status, status_message, status_of
+from quadeso.validation import check_positive
+from quadeso.watch import (
+    ProgressBar,
+    ProgressOption,
+    check_progress_option,
+    new_control,
+    run_watched,
+)
 
 
 class Engine(StrEnum):
@@ -27,16 +36,53 @@ class Engine(StrEnum):
 DEFAULT_IVP_METHOD = "DOP853"
 DEFAULT_IVP_RTOL = 1e-10
 DEFAULT_IVP_ATOL = 1e-10
+DEFAULT_MEMORY_BUDGET = 2 * 1024**3
+"""Largest recorded time series :func:`simulate` allocates [bytes] (2 GiB)."""
 
 
 def simulate(scenario: Scenario, engine: Engine | str = Engine.COMPILED, *,
+             progress: ProgressOption = None, memory_budget: float = DEFAULT_MEMORY_BUDGET,
              ivp_method: str = DEFAULT_IVP_METHOD, rtol: float = DEFAULT_IVP_RTOL,
              atol: float = DEFAULT_IVP_ATOL) -> SimulationResult:
     """Simulate ``scenario`` and return its :class:`SimulationResult`.
 
-    The fixed-step engines store every ``scenario.record_every``-th RK4 grid point; solve_ivp
-    chooses its own steps and is sampled on the same grid.  A singular or diverging run stops
-    early: ``status`` and ``message`` say when and why, and everything up to then is kept.
+    The fixed-step engines store every ``scenario.record_every``-th RK4 grid point (none with
+    ``scenario.record = False``); solve_ivp chooses its own steps and is sampled on the same
+    grid.  A singular or diverging run stops early: ``status`` and ``message`` say when and
+    why, and everything up to then is kept.  Ctrl-C stops every engine within a moment and
+    raises :class:`quadeso.errors.Interrupted`, whose ``partial`` is the result so far
+    (status ``interrupted``).
+
+    Parameters
+    ----------
+    progress : bool or None
+        A progress bar for runs longer than two seconds: None when stderr is a terminal.
+    memory_budget : float
+        A run whose recorded series would need more bytes is refused with ConfigError.
+    """
+    engine, kernel = check_run(scenario, engine, memory_budget)
+    progress = check_progress_option(progress)
+    packed = pack(scenario, kernel)
+    bar = ProgressBar(scenario.duration, f"simulate ({engine.value})", "s", progress)
+    control = new_control(1)
+    try:
+        if engine is Engine.SOLVE_IVP:
+            result = _simulate_ivp(scenario, kernel, packed, ivp_method, rtol, atol, control,
+                                   bar)
+        else:
+            result = _simulate_fixed_step(scenario, kernel, packed, engine, control, bar)
+    finally:
+        bar.close()
+    if result.status is Status.INTERRUPTED:
+        raise Interrupted(result.message, result)
+    return result
+
+
+def check_run(scenario: Scenario, engine: Engine | str = Engine.COMPILED,
+              memory_budget: float = DEFAULT_MEMORY_BUDGET):
+    """Every check :func:`simulate` makes before it compiles or runs anything.
+
+    Returns the engine and the composed loop's module; raises ConfigError naming the problem.
     """
     if not isinstance(scenario, Scenario):
         raise ConfigError(f"simulate needs a quadeso Scenario, got {type(scenario).__name__}")
@@ -45,26 +91,69 @@ def simulate(scenario: Scenario, engine: Engine | str = Engine.COMPILED, *,
     except ValueError:
         raise ConfigError(f"engine must be one of {[e.value for e in Engine]}, "
                           f"got {engine!r}") from None
+    memory_budget = check_positive("memory_budget", memory_budget, unit="bytes")
     if engine is Engine.SOLVE_IVP and scenario.sampled:
         raise ConfigError("the solve_ivp engine integrates continuous execution only; use "
                           "engine 'compiled' or 'reference' for sampled execution")
     kernel = kernel_for(composition(scenario))
-    packed = pack(scenario, kernel)
-    if engine is Engine.SOLVE_IVP:
-        return _simulate_ivp(scenario, kernel, packed, ivp_method, rtol, atol)
-    stride = scenario.record_every
-    n_rec = scenario.n_steps // stride + 1
+    check_memory(scenario, kernel, engine, memory_budget)
+    return engine, kernel
+
+
+def recorded_rows(scenario: Scenario, engine: Engine) -> int:
+    """Grid points a run of ``scenario`` on ``engine`` keeps in memory."""
+    if engine is Engine.SOLVE_IVP:  # evaluated on every grid point, then thinned
+        return scenario.n_steps + 1
+    if not scenario.record:
+        return 0
+    return scenario.n_steps // scenario.record_every + 1
+
+
+def check_memory(scenario: Scenario, kernel, engine: Engine, budget: float) -> None:
+    """ConfigError when the recorded series of the run would not fit ``budget`` bytes."""
+    # Recorded arrays, then the signal table assembled from them (a copy), plus time.
+    row = 8 * (2 * (kernel.NZ + kernel.NS + kernel.N_SIG) + 1)
+    need = recorded_rows(scenario, engine) * row
+    if need <= budget:
+        return
+    hint = ("the solve_ivp engine keeps every grid point; use the compiled engine"
+            if engine is Engine.SOLVE_IVP else
+            f"record less: record_every = {math.ceil(need / budget)} or more (CLI "
+            f"--record-every), or metrics only (record=False, CLI --metrics-only)")
+    raise ConfigError(f"the time series of {scenario.n_steps + 1:,} grid points would need "
+                      f"{_size(need)}, above the memory budget of {_size(budget)}; {hint}")
+
+
+def _size(n: float) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} PiB"
+
+
+def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
+                         control: np.ndarray, bar: ProgressBar) -> SimulationResult:
+    stride = scenario.record_every if scenario.record else 0
+    n_rec = recorded_rows(scenario, engine)
     rec_z = np.zeros((n_rec, kernel.NZ))
     rec_s = np.zeros((n_rec, kernel.NS))
     rec_sig = np.zeros((n_rec, kernel.N_SIG))
     if engine is Engine.COMPILED:
-        run, args = kernel.run, packed.args()
+        run, args = kernel.run, (*packed.args(), packed.z0, packed.s0, scenario.dt)
+        tail = (control,)
     else:  # the RK4 driver as Python (with NUMBA_DISABLE_JIT=1 there is no .py_func)
         run = getattr(kernel.integrate, "py_func", kernel.integrate)
-        args = tuple(a[0] for a in packed.args())
-    code, steps, n_stored, z_end, _, max_err = run(
-        *args, packed.z0, packed.s0, scenario.dt, scenario.n_steps,
-        scenario.steps_per_sample, scenario.measurement_delay, stride, rec_z, rec_s, rec_sig)
+        args = (*(a[0] for a in packed.args()), packed.z0, packed.s0, scenario.dt)
+        tail = (control, 0, 0)  # look at the stop request at every (slow) step
+    fixed = (scenario.steps_per_sample, scenario.measurement_delay, stride)
+    if engine is Engine.REFERENCE or not getattr(kernel.run, "signatures", True):
+        # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.
+        run(*args, 0, *fixed[:2], 0, rec_z[:0], rec_s[:0], rec_sig[:0], new_control(1),
+            *tail[1:])
+    (code, steps, n_stored, z_end, _, max_err), _ = run_watched(
+        lambda: run(*args, scenario.n_steps, *fixed, rec_z, rec_s, rec_sig, *tail), control,
+        lambda: bar.update_to(control[1] * scenario.dt))
     status = status_of(code)
     t_stop = steps * scenario.dt
     t = np.arange(n_stored) * (stride * scenario.dt)
@@ -84,10 +173,37 @@ class _Stop(Exception):
         self.code, self.t = code, t
 
 
-def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
-                  atol: float) -> SimulationResult:
+def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float, atol: float,
+                  control: np.ndarray, bar: ProgressBar) -> SimulationResult:
+    args = packed.args()
+    # Compile (or load from the cache) here, where Ctrl-C is received.
+    kernel.evaluate(0.0, packed.z0, np.zeros(0), *args, kernel.scratch(*args[1:]),
+                    np.zeros(kernel.N_SIG))
+    reached = [0.0]
+    result, _ = run_watched(
+        lambda: _integrate_ivp(scenario, kernel, packed, method, rtol, atol, control, reached),
+        control, lambda: bar.update_to(reached[0]))
+    return result
+
+
+def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float, atol: float,
+                   control: np.ndarray, reached: list[float]) -> SimulationResult:
     from scipy.integrate import solve_ivp
 
+    stop_at: list[float] = []
+
+    def keep_going(t: float, z: np.ndarray) -> float:
+        """Event that ends the integration at the step during which a stop was requested.
+
+        Positive until then; afterwards ``t_mark - t`` with t_mark just below the time at
+        which the request was seen, so the root finder has a sign change on that step.
+        """
+        reached[0] = max(reached[0], t)
+        if control[0] and not stop_at:
+            stop_at.append(max(t * (1.0 - 1e-12), 5e-324))
+        return stop_at[0] - t if stop_at else 1.0
+
+    keep_going.terminal = True  # type: ignore[attr-defined]
     args = packed.args()
     buf = kernel.scratch(*args[1:])
     sig_now, no_s = np.zeros(kernel.N_SIG), np.zeros(0)
@@ -105,16 +221,18 @@ def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
     status, t_stop = Status.OK, scenario.duration
     try:
         sol = solve_ivp(fun, (0.0, scenario.duration), z0, method=method, t_eval=grid,
-                        rtol=rtol, atol=atol)
+                        rtol=rtol, atol=atol, events=keep_going)
         if not sol.success:
             status, t_stop = Status.NONFINITE, float(sol.t[-1]) if sol.t.size else 0.0
+        elif sol.status == 1:
+            status, t_stop = Status.INTERRUPTED, float(sol.t[-1]) if sol.t.size else 0.0
         z, t = sol.y.T, sol.t
     except _Stop as stop:
         status, t_stop = status_of(stop.code), stop.t
         keep = grid[grid < stop.t]
         if keep.size >= 2:
             sol = solve_ivp(fun, (0.0, keep[-1]), z0, method=method, t_eval=keep, rtol=rtol,
-                            atol=atol)
+                            atol=atol, events=keep_going)
             z, t = sol.y.T, sol.t
         else:
             z, t = z0[None, :], np.zeros(1)
@@ -138,6 +256,8 @@ def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
         max_err, z_end = np.zeros(4), z0
     if status.ok:
         t_stop = float(t[-1])
+    elif status is Status.INTERRUPTED:
+        t_stop = float(t[-1]) if len(t) else 0.0
     stride = scenario.record_every
     keep_rows = slice(0, len(t), stride)
     control = importlib.import_module(scenario.controller.MODULE)

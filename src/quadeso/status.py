@@ -9,6 +9,7 @@ SINGULAR_THRUST = 1
 SINGULAR_ROLL = 2
 DIVERGED = 3
 NONFINITE = 4
+INTERRUPTED = 5
 NOT_RUN = -1
 """Code a batch reports for a scenario that an interruption left undone."""
 
@@ -26,6 +27,7 @@ class Status(StrEnum):
     SINGULAR_ROLL = "singular-roll"
     DIVERGED = "diverged"
     NONFINITE = "non-finite"
+    INTERRUPTED = "interrupted"
 
     @property
     def ok(self) -> bool:
@@ -39,6 +41,7 @@ _STATUS_OF_CODE = {
     SINGULAR_ROLL: Status.SINGULAR_ROLL,
     DIVERGED: Status.DIVERGED,
     NONFINITE: Status.NONFINITE,
+    INTERRUPTED: Status.INTERRUPTED,
 }
 
 _REASON = {
@@ -49,6 +52,7 @@ _REASON = {
     Status.DIVERGED: (f"the closed loop diverged: a position exceeded {POSITION_LIMIT:g} m or "
                       f"an attitude rate {RATE_LIMIT:g} rad/s"),
     Status.NONFINITE: "the closed loop diverged: the state became inf or NaN",
+    Status.INTERRUPTED: "interrupted (Ctrl-C); the result covers the time before",
 }
 
 
@@ -61,5 +65,7 @@ def status_message(status: Status, t_stop: float, dt: float | None) -> str:
     """Human-readable explanation of how a run ended."""
     if status.ok:
         return f"completed at t = {t_stop:.6g} s"
+    if status is Status.INTERRUPTED:
+        return f"stopped at t = {t_stop:.6g} s: {_REASON[status]}"
     during = "" if dt is None else f" (in the step from t = {t_stop:.6g} s to {t_stop + dt:.6g} s)"
     return f"stopped at t = {t_stop:.6g} s{during}: {_REASON[status]}"

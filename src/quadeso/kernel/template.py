@@ -82,6 +82,9 @@ SIG_REF = SIG_VDIST + 4
 N_SIG = SIG_REF + 4
 
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)
+CHECK_MASK = 1023
+"""Steps between two looks at the stop request, minus one: 1024 steps, about a millisecond of
+compiled loop."""
 
 
 
@@ -217,12 +220,14 @@ def nonfinite(a):
 
 @jit
 def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, stride, rec_z,
-              rec_s, rec_sig):
+              rec_s, rec_sig, control, slot, check_mask=CHECK_MASK):
     """Fixed-step classical RK4 of the loop from t = 0 over ``n_steps`` steps of ``dt``.
 
     Stores every ``stride``-th grid point into rec_z (n, NZ), rec_s (n, NS) and rec_sig
-    (n, N_SIG) when stride > 0.  Returns (status, steps done, points stored, final z,
-    final s, largest |R - y| per axis on the grid).
+    (n, N_SIG) when stride > 0.  Every ``check_mask + 1`` steps (a power of two) it writes the
+    steps done into ``control[1 + slot]`` and stops with status INTERRUPTED when
+    ``control[0]`` is non-zero (another thread watches both).  Returns (status, steps done,
+    points stored, final z, final s, largest |R - y| per axis on the grid).
     """
     # The record views below own no memory: ``buf`` is read again at the return, which keeps
     # the allocation alive for as long as they are used.
@@ -241,6 +246,11 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
     k_sample = 0
     for n in range(n_steps + 1):
         steps_done = n
+        if n & check_mask == 0:
+            control[1 + slot] = n
+            if control[0] != 0:
+                status = st.INTERRUPTED
+                break
         t = n * dt
         D.begin_step(t, pd, wd)
         R.begin_step(t, pr, wr)
@@ -292,18 +302,22 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
         if status != st.OK:
             break
         z[:] = z_next
+    control[1 + slot] = steps_done
     return status, steps_done, n_stored, buf[0]["z"].copy(), buf[0]["s"].copy(), max_err
 
 
 @jit_parallel
 def integrate_batch(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, status,
-                    steps_done, z_final, s_final, max_err):
-    """:func:`integrate` for every scenario in parallel, keeping only end results."""
+                    steps_done, z_final, s_final, max_err, control):
+    """:func:`integrate` for every scenario in parallel, keeping only end results.
+
+    ``control`` is (1 + N,): the stop request, then the steps done by each scenario.
+    """
     for i in prange(pp.shape[0]):
         st_i, nd, _, zf, sf, me = integrate(
             pp[i], pa[i], ps[i], pd[i], pr[i], pe[i], pc[i], z0[i], s0[i], dt[i], n_steps[i],
             n_sub[i], delay[i], 0, np.zeros((0, NZ)), np.zeros((0, NS)),
-            np.zeros((0, N_SIG)))
+            np.zeros((0, N_SIG)), control, i)
         status[i] = st_i
         steps_done[i] = nd
         z_final[i, :] = zf
@@ -317,10 +331,10 @@ def integrate_batch(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, dela
 
 @jit
 def run(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, stride, rec_z, rec_s,
-        rec_sig):
-    """:func:`integrate` with (1,)-arrays of parameter records."""
+        rec_sig, control):
+    """:func:`integrate` with (1,)-arrays of parameter records; ``control`` is (2,)."""
     return integrate(pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], z0, s0, dt, n_steps,
-                     n_sub, delay, stride, rec_z, rec_s, rec_sig)
+                     n_sub, delay, stride, rec_z, rec_s, rec_sig, control, 0)
 
 
 @jit
