@@ -1,11 +1,8 @@
 """Ctrl-C stops every engine within a moment, keeps what finished and says so."""
 
 import json
-import os
-import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -70,17 +67,27 @@ def test_ctrl_c_stops_a_batch_and_keeps_the_finished_scenarios():
     assert out["ok_iae_finite"]
 
 
-def test_ctrl_c_in_the_cli_exits_130_and_says_so(tmp_path):
-    cmd = [sys.executable, "-m", "quadeso.cli", "simulate", "--metrics-only",
-           "--duration", "100000", "--json"]
-    warm = subprocess.run([*cmd[:-3], "--duration", "0.05"], capture_output=True, text=True,
-                          timeout=300)
-    assert warm.returncode == 0, warm.stderr
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)  # let the child import and start integrating; not a timing assertion
-    os.kill(proc.pid, signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr
-    assert "interrupted" in stderr and "Traceback" not in stderr
-    record = json.loads(stdout.strip().splitlines()[-1])
+CLI_CHILD = r"""
+import importlib, os, signal, sys, threading
+from quadeso.cli import main
+
+sim = importlib.import_module("quadeso.simulate")  # the module, not the function
+
+original = sim.simulate
+def simulate_then_interrupt(scenario, *args, **kwargs):
+    if scenario.duration > 1.0:  # the long run, not the CLI's warm-up
+        threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    return original(scenario, *args, **kwargs)
+sim.simulate = simulate_then_interrupt
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_ctrl_c_in_the_cli_exits_130_and_says_so():
+    p = subprocess.run([sys.executable, "-c", CLI_CHILD, "simulate", "--metrics-only",
+                        "--duration", "100000", "--json"], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 130, p.stderr
+    assert "interrupted" in p.stderr and "Traceback" not in p.stderr
+    record = json.loads(p.stdout.strip().splitlines()[-1])
     assert record["status"] == "interrupted" and record["t_stop"] > 0

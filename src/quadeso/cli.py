@@ -145,7 +145,10 @@ def _scenario(experiment: str, controller: str, settings: dict):
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``quadeso`` argument parser."""
+    from quadeso import __version__
+
     parser = _Parser(prog="quadeso", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"quadeso {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("reproduce", help="reproduce Tables I and II and Figures 2 and 3")
@@ -228,7 +231,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     paths = write_outputs(rep, out, figures=not args.no_figures, csv=not args.no_csv)
     done = sum(r.ok for r in rep.runs.values())
     print(f"{done} of {len(scenarios)} runs completed in {elapsed:.2f} s ({args.engine}); "
-          f"wrote {len(paths)} files to {args.out}/")
+          f"wrote {len(paths)} file{'s' if len(paths) != 1 else ''} to {args.out}/")
     if code:
         print("quadeso reproduce: interrupted; the tables and files hold the runs that "
               "finished", file=sys.stderr)

@@ -13,54 +13,198 @@ import numpy as np
 
 from quadeso.experiments import Experiment
 from quadeso.result import SimulationResult
-from quadeso.states import AXES, AXIS_UNITS
+from quadeso.states import AXES, AXIS_UNITS, RELATIVE_DEGREE
 
 KNOWN_COLORS = {"SF": "tab:red", "SF-ESO": "tab:blue", "PID": "tab:green"}
 """Fixed colours of the registered controllers, so figures compare at a glance."""
 CYCLE = ("tab:purple", "tab:brown", "tab:olive", "tab:cyan", "tab:pink", "tab:gray")
 
+LINE_ZORDER = 2.0
+"""Controller lines are drawn at this zorder (plus a small step per controller) ..."""
+REF_ZORDER = 10.0
+"""... and the reference above every one of them, so it stays visible where they track it."""
+COINCIDE_DASHES = (0, (5, 4))
+"""Dash pattern of a controller whose series equals an earlier one's (the earlier shows
+through the gaps)."""
+ZOOM_SECONDS = 5.0
+"""Length of the zoom on the first seconds of the hover (Fig. 2's right column) [s]."""
+
 
 def style(label: str, index: int) -> dict:
     """Line style of the controller ``label``, the ``index``-th in its figure."""
-    return {"color": KNOWN_COLORS.get(label, CYCLE[index % len(CYCLE)]), "lw": 1.2}
+    return {"color": KNOWN_COLORS.get(label, CYCLE[index % len(CYCLE)]), "lw": 1.2,
+            "zorder": LINE_ZORDER + 0.01 * index}
 
-REF_STYLE = {"color": "k", "ls": "--", "lw": 1.0}
+
+REF_STYLE = {"color": "k", "ls": "--", "lw": 0.9, "zorder": REF_ZORDER}
 AXIS_LABEL = {"x": "x", "y": "y", "z": "z", "psi": r"$\psi$"}
+DISTURBANCE_UNITS = tuple(f"{u}/s$^{r}$" for u, r in zip(AXIS_UNITS, RELATIVE_DEGREE,
+                                                         strict=True))
+"""Unit of the lumped disturbance d_j = y_j^(r_j) - v_j: m/s^4 for x, y, z, rad/s^2 for psi."""
+EXPERIMENT_TITLES = {Experiment.HOVER: "Hover", Experiment.CIRCLE: "Circle tracking"}
 
 
-def time_response(results: Mapping[str, SimulationResult], title: str) -> plt.Figure:
-    """Fig. 2 style: x, y, z, psi against time for the reference and each controller."""
-    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
-    first = next(iter(results.values()))
-    for j, (ax, name) in enumerate(zip(axes, AXES, strict=True)):
-        ax.plot(first.t, first.reference[:, j], label="reference", **REF_STYLE)
-        for i, (label, r) in enumerate(results.items()):
-            ax.plot(r.t, r.outputs[:, j], label=label, **style(label, i))
-        ax.set_ylabel(f"{AXIS_LABEL[name]} [{AXIS_UNITS[j]}]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", ncols=3, fontsize=9)
-    axes[-1].set_xlabel("t [s]")
+def _finite(a: np.ndarray) -> np.ndarray:
+    """``a`` with inf replaced by NaN, which matplotlib leaves out of lines and limits."""
+    a = np.asarray(a, dtype=float)
+    return np.where(np.isfinite(a), a, np.nan)
+
+
+def series_equal(a: SimulationResult, b: SimulationResult, j: int) -> bool:
+    """True when output ``j`` of ``a`` and ``b`` is the same series on the same time grid.
+
+    Equal means within 1e-9 of the series' magnitude (bit-identical in practice, e.g. the
+    yaw loop of SF and SF-ESO, which has no ESO).
+    """
+    if a.t.shape != b.t.shape or not np.array_equal(a.t, b.t):
+        return False
+    ya, yb = a.outputs[:, j], b.outputs[:, j]
+    if not (np.all(np.isfinite(ya)) and np.all(np.isfinite(yb))):
+        return False
+    scale = max(1.0, float(np.max(np.abs(ya), initial=0.0)))
+    return bool(np.max(np.abs(ya - yb), initial=0.0) <= 1e-9 * scale)
+
+
+def coinciding(results: Mapping[str, SimulationResult], j: int) -> list[tuple[str, str]]:
+    """Pairs (earlier, later) of controllers whose output ``j`` coincide, in drawing order.
+
+    Each later controller is paired with the first earlier one it equals.
+    """
+    items = list(results.items())
+    pairs = []
+    for k, (label, r) in enumerate(items):
+        for earlier, e in items[:k]:
+            if series_equal(e, r, j):
+                pairs.append((earlier, label))
+                break
+    return pairs
+
+
+def _has_eso(result: SimulationResult, j: int) -> bool:
+    est = result.scenario.estimator
+    return est is not None and est.axis(j)[0] > 0
+
+
+def coincidence_note(results: Mapping[str, SimulationResult], j: int) -> str | None:
+    """'SF and SF-ESO coincide (no psi ESO)' for the panel of output ``j``, or None.
+
+    The reason is added when none of the coinciding controllers has an ESO on that axis.
+    """
+    pairs = coinciding(results, j)
+    if not pairs:
+        return None
+    notes = []
+    for a, b in pairs:
+        note = f"{a} and {b} coincide"
+        if not (_has_eso(results[a], j) or _has_eso(results[b], j)):
+            note += f" (no {AXIS_LABEL[AXES[j]]} ESO)"
+        notes.append(note)
+    return "; ".join(notes)
+
+
+def _reference_source(results: Mapping[str, SimulationResult]) -> SimulationResult:
+    """The run with the most samples: its reference covers every other run's time span."""
+    return max(results.values(), key=lambda r: len(r.t))
+
+
+def _mark_empty(ax: plt.Axes, lines: list) -> None:
+    """Say so in a panel none of whose series has a finite value."""
+    if not any(np.isfinite(np.asarray(ln.get_ydata(), dtype=float)).any() for ln in lines):
+        ax.text(0.5, 0.5, "no finite values", transform=ax.transAxes, ha="center",
+                va="center", color="0.4")
+
+
+def time_response(results: Mapping[str, SimulationResult], title: str,
+                  zoom: float | None = None) -> plt.Figure:
+    """Fig. 2 style: x, y, z, psi against time for the reference and each controller.
+
+    The reference (thin black dashes) is drawn above the controllers.  A controller whose
+    series equals an earlier one's is drawn dashed over it and the panel says so.  With
+    ``zoom`` [s], a right-hand column repeats the panels for t <= zoom (left out when the runs
+    are no longer than twice that, where the full view already shows it).
+    """
+    ref_run = _reference_source(results)
+    t_end = float(ref_run.t[-1]) if len(ref_run.t) else 0.0
+    zoom = zoom if zoom is not None and t_end > 2 * zoom else None
+    ncols = 2 if zoom else 1
+    fig, axes = plt.subplots(4, ncols, figsize=(12.5 if zoom else 8.5, 9.5), sharex="col",
+                             squeeze=False, layout="constrained",
+                             gridspec_kw={"width_ratios": (2.2, 1)} if zoom else None)
+    for j, name in enumerate(AXES):
+        dashed = {b for _, b in coinciding(results, j)}
+        for c in range(ncols):
+            ax = axes[j, c]
+
+            def window(r: SimulationResult, c: int = c) -> slice | np.ndarray:
+                return slice(None) if c == 0 else r.t <= zoom
+
+            w = window(ref_run)
+            lines = [ax.plot(ref_run.t[w], _finite(ref_run.reference[w, j]), label="reference",
+                             **REF_STYLE)[0]]
+            for i, (label, r) in enumerate(results.items()):
+                w = window(r)
+                st = style(label, i)
+                if label in dashed:
+                    st["ls"] = COINCIDE_DASHES
+                lines += ax.plot(r.t[w], _finite(r.outputs[w, j]), label=label, **st)
+            _mark_empty(ax, lines)
+            ax.grid(alpha=0.3)
+            if c == 0:
+                ax.set_ylabel(f"{AXIS_LABEL[name]} [{AXIS_UNITS[j]}]")
+        note = coincidence_note(results, j)
+        if note:
+            axes[j, 0].set_title(note, loc="right", fontsize=9, color="0.25")
+    for c in range(ncols):
+        axes[-1, c].set_xlabel("t [s]")
+    if zoom:
+        axes[0, 1].set_title(f"zoom: first {zoom:g} s", fontsize=10)
+        for ax in axes[:, 1]:
+            ax.set_xlim(0.0, zoom)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9,
+               frameon=False)
     fig.suptitle(title)
-    fig.tight_layout()
     return fig
 
 
 def circle_3d(results: Mapping[str, SimulationResult], title: str) -> plt.Figure:
-    """Fig. 3 style: the 3D path of each controller against the reference circle."""
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    first = next(iter(results.values()))
-    ref = first.reference
+    """Fig. 3 style: the 3D path of each controller against the reference circle.
+
+    The reference is drawn above the controllers (depth sorting is off so zorder holds).  x
+    and y share one scale; the z axis is stretched to a fixed share of the box so the climb
+    to the circle stays visible, and a note under the plot gives the stretch.
+    """
+    fig = plt.figure(figsize=(8, 7), layout="constrained")
+    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    ref_run = _reference_source(results)
+    ref = _finite(ref_run.reference)
     ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], label="reference", **REF_STYLE)
     for i, (label, r) in enumerate(results.items()):
-        out = r.outputs
+        out = _finite(r.outputs)
         ax.plot(out[:, 0], out[:, 1], out[:, 2], label=label, **style(label, i))
+    pts = np.vstack([ref[:, :3], *(_finite(r.outputs)[:, :3] for r in results.values())])
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    z_share = 0.75
+    if len(pts):
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        half = 0.55 * max(hi[0] - lo[0], hi[1] - lo[1], 1e-6)
+        mid = 0.5 * (lo + hi)
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
+        zlo, zhi = min(lo[2], 0.0), max(hi[2], 0.0)
+        zpad = 0.05 * max(zhi - zlo, 1e-6)
+        ax.set_zlim(zlo - zpad, zhi + zpad)
+        ax.set_box_aspect((1.0, 1.0, z_share), zoom=1.1)
+        stretch = z_share * 2 * half / (zhi - zlo + 2 * zpad)
+        if abs(stretch - 1.0) > 0.05:
+            ax.set_title(f"z axis stretched {stretch:.2g}x relative to x and y", fontsize=9,
+                         color="0.3")
+    ax.view_init(elev=20, azim=-60)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.legend(loc="upper left", fontsize=9)
-    ax.set_title(title)
-    fig.tight_layout()
+    fig.legend(loc="outside lower center", ncols=len(results) + 1, fontsize=9, frameon=False)
+    fig.suptitle(title)
     return fig
 
 
@@ -69,29 +213,41 @@ def disturbance_estimate(result: SimulationResult, title: str,
     """ESO estimate d_hat against the true lumped disturbance d for x, y, z.
 
     The vertical range is set from t >= ``skip_peaking`` s so that the observer's initial
-    peaking (printed in each panel) does not flatten the rest of the curve.
+    peaking (its largest |d_hat|, with unit, is noted above each panel) does not flatten the
+    rest of the curve.  The legend sits above the panels, clear of the data.
     """
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(8.5, 7.5), sharex=True, layout="constrained")
     t = result.t
     late = t >= skip_peaking
     for j, ax in enumerate(axes):
-        d, dh = result.d_true[:, j], result.d_hat[:, j]
-        ax.plot(t, d, label="true d", color="k", lw=1.4)
-        ax.plot(t, dh, label=r"ESO $\hat d$", color="tab:orange", lw=1.0, ls="--")
-        if late.any():
-            lo = min(d[late].min(), dh[late].min())
-            hi = max(d[late].max(), dh[late].max())
+        d, dh = _finite(result.d_true[:, j]), _finite(result.d_hat[:, j])
+        unit = DISTURBANCE_UNITS[j]
+        lines = ax.plot(t, d, label="true d", color="k", lw=1.4)
+        lines += ax.plot(t, dh, label=r"ESO $\hat d$", color="tab:orange", lw=1.0, ls="--")
+        _mark_empty(ax, lines)
+        both = np.concatenate([d[late], dh[late]])
+        both = both[np.isfinite(both)]
+        hi_abs = np.inf
+        if both.size:
+            lo, hi = both.min(), both.max()
             pad = 0.1 * (hi - lo + 1e-12)
             ax.set_ylim(lo - pad, hi + pad)
-        peak = np.max(np.abs(dh[~late])) if (~late).any() else 0.0
-        ax.text(0.01, 0.05, f"peak |d_hat| before t = {skip_peaking:g} s: {peak:.3g}",
-                transform=ax.transAxes, fontsize=8)
-        ax.set_ylabel(f"$d_{AXES[j]}$ [m/s$^4$]")
+            hi_abs = max(abs(lo - pad), abs(hi + pad))
+        early = dh[~late]
+        early = early[np.isfinite(early)]
+        if early.size and late.any():
+            peak = float(np.max(np.abs(early)))
+            clipped = " (off scale)" if peak > hi_abs else ""
+            ax.set_title(rf"initial peaking: max |$\hat d_{AXES[j]}$| = {peak:.3g} {unit} "
+                         rf"for t < {skip_peaking:g} s{clipped}", loc="right", fontsize=8,
+                         color="0.25")
+        ax.set_ylabel(f"$d_{AXES[j]}$ [{unit}]")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=9)
     axes[-1].set_xlabel("t [s]")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9,
+               frameon=False)
     fig.suptitle(title)
-    fig.tight_layout()
     return fig
 
 
@@ -123,6 +279,10 @@ def experiment_figures(runs: Mapping[tuple[Experiment, str], SimulationResult],
                        out: Path) -> list[Path]:
     """Figures 2 and 3, the circle's time response and the disturbance estimate.
 
+    Fig. 2 has a right-hand column zooming on the first :data:`ZOOM_SECONDS` of the hover,
+    where the controllers differ most (in the same file, so the file names stay those of
+    :data:`EXPERIMENT_FIGURES`).
+
     ``runs`` is keyed by (experiment, controller name) and may hold any controllers; each
     figure shows every controller that reached its final time.  Runs that stopped early are
     left out, and a figure none of whose runs succeeded is not written.
@@ -138,8 +298,8 @@ def experiment_figures(runs: Mapping[tuple[Experiment, str], SimulationResult],
     circle = {r.label: r for (e, _), r in good.items() if e is Experiment.CIRCLE}
     paths = []
     if hover:
-        paths.append(save(time_response(hover, "Fig. 2: hover, time response"),
-                          out / "fig2_hover.png"))
+        paths.append(save(time_response(hover, "Fig. 2: hover, time response",
+                                        zoom=ZOOM_SECONDS), out / "fig2_hover.png"))
     if circle:
         paths.append(save(time_response(circle, "Circle tracking, time response"),
                           out / "circle_time.png"))
@@ -155,11 +315,38 @@ def experiment_figures(runs: Mapping[tuple[Experiment, str], SimulationResult],
     return paths
 
 
-def single_run_figures(result: SimulationResult, out: Path, stem: str) -> list[Path]:
+def experiment_of_stem(stem: str) -> Experiment | None:
+    """The experiment a ``simulate --out`` stem ("{experiment}_{controller}") names, or None."""
+    try:
+        return Experiment(stem.split("_", 1)[0])
+    except ValueError:
+        return None
+
+
+def run_title(result: SimulationResult, what: str,
+              experiment: Experiment | str | None = None) -> str:
+    """'Hover, SF-ESO: time response', with how and when the run stopped if it failed."""
+    head = result.label
+    if experiment is not None:
+        try:
+            name = EXPERIMENT_TITLES[Experiment(experiment)]
+        except ValueError:
+            name = str(experiment)
+        head = f"{name}, {head}"
+    title = f"{head}: {what}"
+    if not result.ok:
+        title += f"\n{result.status.value}: stopped at t = {result.t_stop:.6g} s"
+    return title
+
+
+def single_run_figures(result: SimulationResult, out: Path, stem: str,
+                       experiment: Experiment | str | None = None) -> list[Path]:
     """Time response (and the disturbance estimate if an ESO ran) of one run.
 
-    A run that stopped early is drawn up to where it stopped, which shows how it failed; a
-    run with fewer than :data:`MIN_PLOT_SAMPLES` recorded samples gives no figure.
+    A run that stopped early is drawn up to where it stopped, which shows how it failed, and
+    its status is in the titles; a run with fewer than :data:`MIN_PLOT_SAMPLES` recorded
+    samples gives no figure.  ``experiment`` names the titles' experiment; by default it is
+    read from ``stem`` ("hover_sf-eso" is the hover).
 
     Returns
     -------
@@ -169,8 +356,14 @@ def single_run_figures(result: SimulationResult, out: Path, stem: str) -> list[P
     if len(result.t) < MIN_PLOT_SAMPLES:
         return []
     out = Path(out)
-    paths = [save(time_response({result.label: result}, stem), out / f"{stem}_time.png")]
+    if experiment is None:
+        experiment = experiment_of_stem(stem)
+    paths = [save(time_response({result.label: result},
+                                run_title(result, "time response", experiment)),
+                  out / f"{stem}_time.png")]
     ctrl = result.scenario.controller
     if ctrl.needs_estimator and ctrl.has_linearized_input:
-        paths.append(save(disturbance_estimate(result, stem), out / f"{stem}_eso.png"))
+        paths.append(save(disturbance_estimate(
+            result, run_title(result, "lumped disturbance and its ESO estimate", experiment)),
+            out / f"{stem}_eso.png"))
     return paths
