@@ -68,8 +68,8 @@ class _MetricsOnly:
     def __call__(self) -> float:
         """Run once; return IAE x."""
         sc, k, p = self.scenario, self.kernel, self.packed
-        out = k.run(*p.args(), p.z0, p.s0, sc.dt, sc.n_steps, sc.steps_per_sample,
-                          sc.measurement_delay, 0, *self.empty)
+        out = k.integrate(*p.args(), p.z0, p.s0, sc.dt, sc.n_steps, sc.steps_per_sample,
+                          sc.measurement_delay, 0, *self.empty, 0)
         return float(out[3][k.OQ])
 
 

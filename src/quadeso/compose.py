@@ -51,7 +51,7 @@ class Packed:
     s0: np.ndarray
 
     def args(self) -> tuple[np.ndarray, ...]:
-        """Parameter records in kernel order, each as a (1,)-array (see ``kernel.run``)."""
+        """Parameter records in kernel order, each as a (1,)-array (see ``kernel.integrate``)."""
         return tuple(self.params[k].reshape(1) for k in BLOCK_KINDS)
 
 

@@ -139,18 +139,16 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
     rec_z = np.zeros((n_rec, kernel.NZ))
     rec_s = np.zeros((n_rec, kernel.NS))
     rec_sig = np.zeros((n_rec, kernel.N_SIG))
+    args = (*packed.args(), packed.z0, packed.s0, scenario.dt)
     if engine is Engine.COMPILED:
-        run, args = kernel.run, (*packed.args(), packed.z0, packed.s0, scenario.dt)
-        tail = (control,)
+        run, tail = kernel.integrate, (control, 0)
     else:  # the RK4 driver as Python (with NUMBA_DISABLE_JIT=1 there is no .py_func)
         run = getattr(kernel.integrate, "py_func", kernel.integrate)
-        args = (*(a[0] for a in packed.args()), packed.z0, packed.s0, scenario.dt)
         tail = (control, 0, 0)  # look at the stop request at every (slow) step
     fixed = (scenario.steps_per_sample, scenario.measurement_delay, stride)
-    if engine is Engine.REFERENCE or not getattr(kernel.run, "signatures", True):
+    if engine is Engine.REFERENCE or not getattr(kernel.integrate, "signatures", True):
         # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.
-        run(*args, 0, *fixed[:2], 0, rec_z[:0], rec_s[:0], rec_sig[:0], new_control(1),
-            *tail[1:])
+        run(*args, 0, *fixed[:2], 0, rec_z[:0], rec_s[:0], rec_sig[:0], new_control(1), *tail[1:])
     (code, steps, n_stored, z_end, _, max_err), _ = run_watched(
         lambda: run(*args, scenario.n_steps, *fixed, rec_z, rec_s, rec_sig, *tail), control,
         lambda: bar.update_to(control[1] * scenario.dt))

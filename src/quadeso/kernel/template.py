@@ -174,7 +174,7 @@ def sample_into(t, z, s, k, delay, h, pp, ps, pd, pr, pe, pc, ws, wd, wr, we, wc
                hist[row, NP:NP + NT], hist[row, NP + NT:NM])
     if k == 0:
         for i in range(1, depth):
-            hist[i, :] = hist[0, :]
+            copy_into(hist[i], hist[0])
     use = (k + 1) % depth
     xm = hist[use, 0:NP]
     att_m = hist[use, NP:NP + NT]
@@ -210,6 +210,15 @@ def store_signals(bus, out):
 
 
 @jit_inline
+def copy_into(dst, src):
+    """dst[:] = src for 1-d arrays of equal length, as a loop: a slice assignment would compile
+    numba's shape-mismatch error machinery (string formatting) into the loop, seconds of
+    compile time for nothing."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@jit_inline
 def nonfinite(a):
     """Whether any entry of ``a`` is inf or NaN."""
     finite = True
@@ -219,9 +228,12 @@ def nonfinite(a):
 
 
 @jit
-def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, stride, rec_z,
-              rec_s, rec_sig, control, slot, check_mask=CHECK_MASK):
+def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, delay, stride,
+              rec_z, rec_s, rec_sig, control, slot, check_mask=CHECK_MASK):
     """Fixed-step classical RK4 of the loop from t = 0 over ``n_steps`` steps of ``dt``.
+
+    Each block's parameters come as a (1,)-array of its record (numba unboxes an array much
+    faster than a numpy.void record, and a batch passes views of its arrays).
 
     Stores every ``stride``-th grid point into rec_z (n, NZ), rec_s (n, NS) and rec_sig
     (n, N_SIG) when stride > 0.  Every ``check_mask + 1`` steps (a power of two) it writes the
@@ -229,14 +241,15 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
     ``control[0]`` is non-zero (another thread watches both).  Returns (status, steps done,
     points stored, final z, final s, largest |R - y| per axis on the grid).
     """
+    pp, pa, ps, pd, pr, pe, pc = pp1[0], pa1[0], ps1[0], pd1[0], pr1[0], pe1[0], pc1[0]
     # The record views below own no memory: ``buf`` is read again at the return, which keeps
     # the allocation alive for as long as they are used.
     buf = new_scratch(pa, ps, pd, pr, pe, pc)
     w = buf[0]
     wa, ws, wd, wr, we, wc, bus = w["wa"], w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"]
     z, z_next, z_stage, k, s = w["z"], w["z_next"], w["z_stage"], w["k"], w["s"]
-    z[:] = z0
-    s[:] = s0
+    copy_into(z, z0)
+    copy_into(s, s0)
     hist = np.zeros((delay + 1, NM))
     max_err = np.zeros(4)
     h_sample = n_sub * dt
@@ -266,7 +279,7 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
         for stage in range(4):
             h = RK4_NODES[stage] * dt
             if stage == 0:
-                z_stage[:] = z
+                copy_into(z_stage, z)
             else:
                 for i in range(NZ):
                     z_stage[i] = z[i] + h * k[stage - 1, i]
@@ -284,8 +297,8 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
                     if e > max_err[j]:
                         max_err[j] = e
                 if stride > 0 and n % stride == 0:
-                    rec_z[n_stored, :] = z
-                    rec_s[n_stored, :] = s
+                    copy_into(rec_z[n_stored], z)
+                    copy_into(rec_s[n_stored], s)
                     store_signals(bus, rec_sig[n_stored])
                     n_stored += 1
                 if last:
@@ -301,7 +314,7 @@ def integrate(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, str
         status = P.divergence(z_next[0:NP])
         if status != st.OK:
             break
-        z[:] = z_next
+        copy_into(z, z_next)
     control[1 + slot] = steps_done
     return status, steps_done, n_stored, buf[0]["z"].copy(), buf[0]["s"].copy(), max_err
 
@@ -315,26 +328,19 @@ def integrate_batch(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, dela
     """
     for i in prange(pp.shape[0]):
         st_i, nd, _, zf, sf, me = integrate(
-            pp[i], pa[i], ps[i], pd[i], pr[i], pe[i], pc[i], z0[i], s0[i], dt[i], n_steps[i],
+            pp[i:i + 1], pa[i:i + 1], ps[i:i + 1], pd[i:i + 1], pr[i:i + 1], pe[i:i + 1],
+            pc[i:i + 1], z0[i], s0[i], dt[i], n_steps[i],
             n_sub[i], delay[i], 0, np.zeros((0, NZ)), np.zeros((0, NS)),
             np.zeros((0, N_SIG)), control, i)
         status[i] = st_i
         steps_done[i] = nd
-        z_final[i, :] = zf
-        s_final[i, :] = sf
-        max_err[i, :] = me
+        copy_into(z_final[i], zf)
+        copy_into(s_final[i], sf)
+        copy_into(max_err[i], me)
 
 
-# Entry points called from Python take each block's parameters as a (1,)-array of its record
-# (numba unboxes an array much faster than a numpy.void record).
-
-
-@jit
-def run(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, stride, rec_z, rec_s,
-        rec_sig, control):
-    """:func:`integrate` with (1,)-arrays of parameter records; ``control`` is (2,)."""
-    return integrate(pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], z0, s0, dt, n_steps,
-                     n_sub, delay, stride, rec_z, rec_s, rec_sig, control, 0)
+# Entry points called from Python take each block's parameters as a (1,)-array of its record,
+# as :func:`integrate` does.
 
 
 @jit
