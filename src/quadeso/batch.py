@@ -128,6 +128,14 @@ def _fail(index: int, name: str, message: str) -> ConfigError:
     return ConfigError(f"scenario {index}: {name} {message}")
 
 
+def _has_bool(raw: Any) -> bool:
+    """Whether ``raw`` (an array or nested sequences) holds booleans."""
+    arr = np.asarray(raw, dtype=object)
+    if arr.dtype == bool:
+        return True
+    return any(isinstance(v, bool | np.bool_) for v in arr.ravel()[:1_000_000])
+
+
 def _check_rule(name: str, rule: Rule, values: np.ndarray, offset: int) -> None:
     flat = values.reshape(values.shape[0], -1)
     bad = ~np.isfinite(flat).all(axis=1)
@@ -176,6 +184,9 @@ class Batch:
                            "'controller.feedback', 'disturbance.entry', 'controller.k')"
                 raise ConfigError(f"unknown batch field {name!r}{hint}; fields that can vary: "
                                   f"{', '.join(VARYING)}")
+            if not spec.choices and _has_bool(raw):
+                raise ConfigError(f"batch field {name!r} must be an array of numbers, not of "
+                                  f"True/False")
             try:
                 arr = np.asarray(raw, dtype=object if spec.choices else float)
             except (TypeError, ValueError, OverflowError):
@@ -218,6 +229,9 @@ class Batch:
     @classmethod
     def replicate(cls, base: Scenario, n: int) -> Batch:
         """``n`` copies of ``base`` (vary them afterwards, or use to time the kernel)."""
+        if not isinstance(base, Scenario):
+            raise ConfigError(f"a batch's base must be a quadeso Scenario, got "
+                              f"{type(base).__name__}")
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
             raise ConfigError(f"a batch needs a whole number >= 1 of scenarios, got {n!r}")
         return cls(base, {"dt": np.full(int(n), base.dt)})

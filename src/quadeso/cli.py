@@ -1,4 +1,11 @@
-"""Command-line interface: a thin layer over the Python API."""
+"""quadeso: simulate disturbance-rejection control of a quadrotor.
+
+Reproduce the paper's Tables I and II and Figures 2 and 3 (``quadeso reproduce``), run one
+experiment with any controller and option (``quadeso simulate``), compare every reading of the
+paper's open choices (``quadeso interpretations``) or time quadeso against scipy and
+python-control (``quadeso bench``).  ``quadeso COMMAND --help`` lists each command's options
+and their defaults.
+"""
 
 from __future__ import annotations
 
@@ -18,7 +25,7 @@ from quadeso.blocks.estimation import Discretization, EsoInit, EsoSettings
 from quadeso.disturbances import DISTURBANCE_PRESETS, DisturbanceEntry
 from quadeso.errors import ConfigError, Interrupted, QuadesoError
 from quadeso.experiments import DEFAULT_READING, READINGS, Experiment, experiment_config
-from quadeso.scenario import DEFAULT_DT, Execution, InitialCondition
+from quadeso.scenario import DEFAULT_DT, DEFAULT_DURATION, Execution, InitialCondition
 from quadeso.simulate import DEFAULT_MEMORY_BUDGET, Engine
 
 EXIT_USAGE = 2
@@ -76,19 +83,23 @@ def _add_reading_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reading", choices=list(READINGS), default=None,
                    help=f"preset of the paper's open choices (default: {DEFAULT_READING})")
     p.add_argument("--feedback", choices=[e.value for e in Feedback], default=None,
-                   help="states the SF acts on (overrides the reading)")
+                   help="states the SF acts on: the true states w of (26), the same computed "
+                        "with the nominal model, or the ESO's estimates (default: from "
+                        "--reading)")
     p.add_argument("--entry", choices=[e.value for e in DisturbanceEntry], default=None,
-                   help="where the disturbance enters (overrides the reading)")
+                   help="where the disturbance enters: as a force, or added to the "
+                        "linearized input (default: from --reading)")
     p.add_argument("--eso-init", choices=[e.value for e in EsoInit], default=None,
-                   help="initial ESO state (overrides the reading)")
-    p.add_argument("--dt", type=_number("positive"), default=None,
+                   help="initial ESO state: zero or the true state (default: from --reading)")
+    p.add_argument("--dt", type=_number("positive"), default=None, metavar="S",
                    help=f"RK4 step [s] (default {DEFAULT_DT}; with --execution sampled the "
                         f"largest step <= {DEFAULT_DT} that divides the control period)")
-    p.add_argument("--duration", type=_number("positive"), default=None,
-                   help="simulated time [s] (default 50)")
-    p.add_argument("--omega-q", type=_number("positive"), default=None,
-                   help="translational ESO bandwidth [rad/s] (default 70)")
-    p.add_argument("--initial-thrust", type=_number("any"), default=None,
+    p.add_argument("--duration", type=_number("positive"), default=None, metavar="S",
+                   help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
+    p.add_argument("--omega-q", type=_number("positive"), default=None, metavar="RAD_S",
+                   help=f"translational ESO bandwidth [rad/s] (default "
+                        f"{EsoSettings().omega_q:g})")
+    p.add_argument("--initial-thrust", type=_number("any"), default=None, metavar="N",
                    help="zeta(0) [N] (default m g; 0 is the paper's literal, singular value)")
     p.add_argument("--engine", choices=[e.value for e in Engine], default=Engine.COMPILED.value,
                    help="integrator: compiled RK4, the same RK4 interpreted, or scipy solve_ivp "
@@ -97,9 +108,10 @@ def _add_reading_options(p: argparse.ArgumentParser) -> None:
                    default=Execution.CONTINUOUS.value,
                    help="controller and observer inside every RK4 stage, or sampled at "
                         "--control-rate with zero-order hold (default: %(default)s)")
-    p.add_argument("--control-rate", type=_number("positive"), default=None,
-                   help="control and observer rate [Hz] for --execution sampled")
-    p.add_argument("--measurement-delay", type=int, default=0,
+    p.add_argument("--control-rate", type=_number("positive"), default=None, metavar="HZ",
+                   help="control and observer rate [Hz] for --execution sampled (required "
+                        "there)")
+    p.add_argument("--measurement-delay", type=int, default=0, metavar="K",
                    help="samples by which measurements arrive late (sampled; default 0)")
     p.add_argument("--eso-discretization", choices=[e.value for e in Discretization],
                    default=None,
@@ -120,10 +132,15 @@ def _overrides(args: argparse.Namespace) -> dict:
         settings["duration"] = args.duration
     eso = {}
     if args.eso_discretization is not None:
+        if args.execution != Execution.SAMPLED.value:
+            raise ConfigError("--eso-discretization chooses how the sampled ESO is discretized; "
+                              "continuous execution integrates the ESO with the plant (add "
+                              "--execution sampled --control-rate HZ)")
         eso["discretization"] = Discretization(args.eso_discretization)
     if args.omega_q is not None:
         eso["omega_q"] = args.omega_q
-    settings["eso"] = EsoSettings(**eso)
+    if eso:
+        settings["eso"] = EsoSettings(**eso)
     if args.initial_thrust is not None:
         settings["initial"] = InitialCondition(thrust=args.initial_thrust)
     settings["execution"] = Execution(args.execution)
@@ -134,26 +151,46 @@ def _overrides(args: argparse.Namespace) -> dict:
     return settings
 
 
-def _scenario(experiment: str, controller: str, settings: dict):
-    """The scenario of an experiment, with DFL-only options dropped for other controllers."""
+ESO_FLAGS = (("omega_q", "--omega-q"), ("eso_init", "--eso-init"),
+             ("eso_discretization", "--eso-discretization"))
+
+
+def _scenario(experiment: str, controller: str, settings: dict,
+              args: argparse.Namespace | None = None):
+    """The scenario of an experiment, with ESO options dropped for controllers without one.
+
+    With ``args`` (a single run), ESO flags the user gave for a run without an ESO are refused
+    rather than dropped.
+    """
     options = CONTROLLERS[controller].options
     settings = dict(settings)
     if "eso" not in options:
         settings.pop("eso", None)
-    return experiment_config(experiment, controller, **settings)
+    scenario = experiment_config(experiment, controller, **settings)
+    if args is not None and scenario.estimator is None:
+        given = [flag for key, flag in ESO_FLAGS if getattr(args, key) is not None]
+        if given:
+            raise ConfigError(f"{given[0]} sets the ESO, and this run of {scenario.label} has "
+                              f"none (SF-ESO, or SF with --feedback estimated, runs one)")
+    return scenario
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``quadeso`` argument parser."""
     from quadeso import __version__
 
-    parser = _Parser(prog="quadeso", description=__doc__)
+    parser = _Parser(prog="quadeso", description=__doc__.replace("``", "'"),
+                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                     epilog="exit codes: 0 done, 2 refused input, 3 a run failed (singular or "
+                            "diverged), 130 interrupted (what finished is kept)")
     parser.add_argument("--version", action="version", version=f"quadeso {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("reproduce", help="reproduce Tables I and II and Figures 2 and 3")
     _add_reading_options(p)
-    p.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    p.add_argument("--out", type=Path, default=Path("results"), metavar="DIR",
+                   help="output folder for tables.json, CSV files and figures "
+                        "(default: %(default)s)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-csv", action="store_true", help="skip the time-series CSV files")
 
@@ -166,27 +203,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disturbance", choices=list(DISTURBANCE_PRESETS), default="paper",
                    help="eq. (31) or none (default: %(default)s)")
     _add_reading_options(p)
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="folder for the time-series CSV and figures (default: write none)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
-    p.add_argument("--record-every", type=int, default=None,
+    p.add_argument("--record-every", type=int, default=None, metavar="K",
                    help="store every k-th RK4 grid point of the time series (default 1)")
     p.add_argument("--metrics-only", action="store_true",
                    help="record no time series: metrics in constant memory, for long runs")
-    p.add_argument("--memory-budget", type=_number("positive"),
+    p.add_argument("--memory-budget", type=_number("positive"), metavar="GIB",
                    default=DEFAULT_MEMORY_BUDGET / 2**30,
                    help="refuse a run whose recorded series need more [GiB] "
                         "(default: %(default)g)")
 
     p = sub.add_parser("interpretations",
                        help="how close every reading of the paper's open choices gets")
-    p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT,
+    p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT, metavar="S",
                    help="RK4 step [s] of every run (default: %(default)g)")
-    p.add_argument("--out", type=Path, default=None, help="write interpretations.md/json here")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="write interpretations.md and interpretations.json here "
+                        "(default: print only)")
 
     p = sub.add_parser("bench", help="time quadeso against solve_ivp and python-control")
     p.add_argument("--quick", action="store_true", help="fewer repeats and batch sizes")
-    p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT,
+    p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT, metavar="S",
                    help="RK4 step [s] of the timed runs (default: %(default)g)")
     p.add_argument("--json", action="store_true", help="print the results as one JSON line")
     return parser
@@ -201,6 +240,15 @@ def _prepare_out(path: Path | None, names: list[str]):
     return prepare_output_dir(path, names)
 
 
+def _require_figures(what: str) -> None:
+    """ConfigError before any work when figures are asked for and matplotlib is missing."""
+    import importlib.util
+
+    if importlib.util.find_spec("matplotlib") is None:
+        raise ConfigError(f"{what} needs matplotlib, which is not installed: pip install "
+                          f"'quadeso[figures]' (or matplotlib)")
+
+
 def _discard(out) -> None:
     if out is not None:
         out.discard_if_empty()
@@ -208,9 +256,14 @@ def _discard(out) -> None:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from quadeso.reproduce import output_names, run_paper, write_outputs
+    from quadeso.simulate import check_run
 
     settings = _overrides(args)
     scenarios = [_scenario(e, c, settings) for e in ("hover", "circle") for c in ("sf", "sf-eso")]
+    for sc in scenarios:
+        check_run(sc, args.engine)
+    if not args.no_figures:
+        _require_figures("drawing the figures (skip them with --no-figures)")
     out = _prepare_out(args.out, output_names(figures=not args.no_figures, csv=not args.no_csv))
     code = 0
     try:
@@ -245,7 +298,8 @@ def _print_metrics(result, header: str) -> None:
     print(f"{'':8s}" + "".join(f"{a:>12s}" for a in m.iae))
     for name in ("iae", "ise", "itae", "rms", "max_abs", "effort"):
         values = getattr(m, name)
-        print(f"{name:8s}" + "".join(f"{values[a]:12.5g}" for a in values))
+        print(f"{name:8s}" + "".join(f"{values[a]:12.5g}" if math.isfinite(values[a])
+                                     else f"{'-':>12s}" for a in values))
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -257,14 +311,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         overrides["record_every"] = args.record_every
     if args.metrics_only:
         overrides["record"] = False
-    scenario = _scenario(args.experiment, args.controller, overrides)
+    scenario = _scenario(args.experiment, args.controller, overrides, args)
     if args.metrics_only and args.out is not None:
         raise ConfigError("--out writes time series and figures, and --metrics-only records "
                           "none; drop one of them")
-    stem = f"{args.experiment}_{args.controller}"
-    out = _prepare_out(args.out, [f"{stem}.csv", f"{stem}_time.png", f"{stem}_eso.png"])
     budget = args.memory_budget * 2**30
     check_run(scenario, args.engine, budget)
+    stem = f"{args.experiment}_{args.controller}"
+    if args.out is not None:
+        _require_figures("--out (it writes figures with the time series)")
+    out = _prepare_out(args.out, [f"{stem}.csv", f"{stem}_time.png", f"{stem}_eso.png"])
     code = 0
     try:
         _warm_core([scenario])
@@ -301,19 +357,32 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_interpretations(args: argparse.Namespace) -> int:
     from quadeso.export import write_json
     from quadeso.output import atomic_write_text
-    from quadeso.reproduce import format_interpretation_markdown, interpretation_table
+    from quadeso.reproduce import (
+        INTERPRETATION_ROWS,
+        format_interpretation_markdown,
+        interpretation_table,
+    )
+    from quadeso.watch import ProgressBar
 
     out = _prepare_out(args.out, ["interpretations.md", "interpretations.json"])
     code = 0
+    bar = ProgressBar(INTERPRETATION_ROWS, "interpretations", "reading")
+    done = [0]
+
+    def advance(_: str) -> None:
+        done[0] += 1
+        bar.update_to(done[0])
+
     try:
         try:
-            rows = interpretation_table(progress=lambda s: print(s, file=sys.stderr),
-                                        dt=args.dt)
+            rows = interpretation_table(progress=advance, dt=args.dt)
         except Interrupted as stop:
             rows, code = stop.partial, EXIT_INTERRUPTED
     except BaseException:
         _discard(out)
         raise
+    finally:
+        bar.close()
     text = format_interpretation_markdown(rows)
     print(text)
     if out is not None:

@@ -8,6 +8,7 @@ python-control does the pole placement and the analysis.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from quadeso.errors import ConfigError
 from quadeso.states import AXES, RELATIVE_DEGREE
+from quadeso.validation import check_int, check_numbers, show
 
 
 def integrator_chain(order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -23,6 +25,12 @@ def integrator_chain(order: int) -> tuple[np.ndarray, np.ndarray]:
     b = np.zeros((order, 1))
     b[-1, 0] = 1.0
     return a, b
+
+
+def _is_sequence(value: object) -> bool:
+    """A list, tuple or array (not text or a mapping) whose length can be taken."""
+    return (not isinstance(value, str | bytes | dict) and hasattr(value, "__len__")
+            and hasattr(value, "__getitem__"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -42,28 +50,44 @@ class StateFeedbackGains:
     g: tuple[float, ...]
 
     def __post_init__(self) -> None:
-        if len(self.k) != 4 or len(self.g) != 4:
-            raise ConfigError("state-feedback gains need K and G for the four axes x, y, z, psi")
+        if not (_is_sequence(self.k) and _is_sequence(self.g)) or len(self.k) != 4 \
+                or len(self.g) != 4:
+            raise ConfigError("state-feedback gains need K and G for the four axes x, y, z, psi, "
+                              f"got K = {show(self.k)}, G = {show(self.g)}")
+        rows = []
         for axis, kj, r in zip(AXES, self.k, RELATIVE_DEGREE, strict=True):
+            if not _is_sequence(kj):
+                raise ConfigError(f"K_{axis} must be {r} numbers (one per state of the axis), "
+                                  f"got {show(kj)}")
             if len(kj) != r:
                 raise ConfigError(f"K_{axis} needs {r} entries (one per state of the axis), "
                                   f"got {len(kj)}")
+            for v in kj:
+                if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                    raise ConfigError(f"K_{axis} entries must be numbers, got {show(v)} in "
+                                      f"{show(kj)}")
             if not all(math.isfinite(v) for v in kj):
                 raise ConfigError(f"K_{axis} has a non-finite entry: {kj}")
+            kj = tuple(float(v) for v in kj)
+            rows.append(kj)
             poles = closed_loop_poles(kj)
             if np.max(poles.real) >= 0:
                 raise ConfigError(
                     f"K_{axis} = {list(kj)} makes the {axis} loop unstable: closed-loop poles "
                     f"{np.round(poles, 4).tolist()} (all need a negative real part)")
-        if not all(math.isfinite(v) for v in self.g):
-            raise ConfigError(f"G has a non-finite entry: {self.g}")
+        g = check_numbers("G", self.g, 4, labels=[f"of axis {a}" for a in AXES])
+        # Stored as tuples of Python floats (numpy arrays and scalars are welcome).
+        object.__setattr__(self, "k", tuple(rows))
+        object.__setattr__(self, "g", g)
 
     @classmethod
     def from_k(cls, k: Sequence[Sequence[float]]) -> StateFeedbackGains:
         """Gains K with G chosen for unit DC gain from R to the output (G_j = K_j[0])."""
-        k_t = tuple(tuple(float(v) for v in kj) for kj in k)
-        if len(k_t) != 4 or any(len(kj) == 0 for kj in k_t):
-            raise ConfigError("state-feedback gains need K for the four axes x, y, z, psi")
+        if not _is_sequence(k) or len(k) != 4 or not all(_is_sequence(kj) and len(kj) > 0
+                                                         for kj in k):
+            raise ConfigError(f"state-feedback gains need K for the four axes x, y, z, psi, "
+                              f"got {show(k)}")
+        k_t = tuple(tuple(kj) for kj in k)
         return cls(k=k_t, g=tuple(kj[0] for kj in k_t))
 
     @classmethod
@@ -80,10 +104,20 @@ class StateFeedbackGains:
 
 def place_chain(poles: Sequence[complex], order: int) -> tuple[float, ...]:
     """Feedback gain that gives the integrator chain of ``order`` the closed-loop ``poles``."""
-    poles = np.asarray(poles, dtype=complex)
+    if isinstance(poles, str | bytes) or not _is_sequence(poles) or any(
+            isinstance(p, bool | str | bytes) for p in poles):
+        raise ConfigError(f"need {order} poles (numbers) for an axis of relative degree "
+                          f"{order}, got {show(poles)}")
+    try:
+        poles = np.asarray(poles, dtype=complex)
+    except (TypeError, ValueError):
+        raise ConfigError(f"need {order} poles (numbers) for an axis of relative degree "
+                          f"{order}, got {show(poles)}") from None
     if poles.shape != (order,):
         raise ConfigError(f"need {order} poles for an axis of relative degree {order}, "
                           f"got {poles.size}")
+    if not np.isfinite(poles).all():
+        raise ConfigError(f"desired poles {poles.tolist()} must be finite numbers")
     if np.max(poles.real) >= 0:
         raise ConfigError(f"desired poles {poles.tolist()} are not all in the open left half-plane")
     import control  # imported here: it takes about 1 s, and only pole placement needs it
@@ -116,12 +150,20 @@ K_psi is applied literally, so the yaw loop is s^2 + 9 s + 6; Table I's psi IAE 
 
 def eso_gains(order: int, omega: float) -> np.ndarray:
     """Bandwidth-parameterized ESO gains, eqs. (22)-(25): beta_i = C(n, i) omega^i, i = 1..n."""
-    if order < 1:
-        raise ConfigError(f"ESO order must be >= 1, got {order}")
-    if not (isinstance(omega, int | float) and math.isfinite(omega) and omega > 0):
+    order = check_int("ESO order", order, minimum=1)
+    if isinstance(omega, bool) or not isinstance(omega, numbers.Real) or not (
+            math.isfinite(omega) and omega > 0):
         raise ConfigError(f"ESO bandwidth omega must be a positive finite number [rad/s], "
-                          f"got {omega!r}")
-    return np.array([math.comb(order, i) * float(omega) ** i for i in range(1, order + 1)])
+                          f"got {show(omega)}")
+    omega = float(omega)
+    try:
+        beta = np.array([math.comb(order, i) * omega ** i for i in range(1, order + 1)])
+    except OverflowError:
+        beta = np.array([math.inf])
+    if not np.isfinite(beta).all():
+        raise ConfigError(f"ESO bandwidth omega = {omega:g} rad/s overflows the ESO gains "
+                          f"C(n, i) omega^i of order {order}")
+    return beta
 
 
 def eso_error_matrix(beta: Sequence[float]) -> np.ndarray:

@@ -9,7 +9,7 @@ from enum import StrEnum
 from quadeso.errors import ConfigError
 from quadeso.signals import Channel, ChannelSet, Sine
 from quadeso.states import DISTURBANCE_CHANNELS
-from quadeso.validation import check_enum
+from quadeso.validation import check_enum, check_numbers
 
 
 class DisturbanceEntry(StrEnum):
@@ -84,10 +84,10 @@ def paper_disturbance() -> Disturbance:
 def constant_disturbance(force: tuple[float, float, float] = (0.0, 0.0, 0.0),
                          torque: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Disturbance:
     """A constant force [N] and torque [N m]."""
-    values = (*force, *torque)
-    if len(values) != 6:
-        raise ConfigError("a constant disturbance needs 3 force and 3 torque components")
-    return Disturbance(*(Channel(offset=float(v)) for v in values))
+    values = (*check_numbers("constant disturbance force", force, 3, unit="N", labels="xyz"),
+              *check_numbers("constant disturbance torque", torque, 3, unit="N m",
+                             labels=("phi", "theta", "psi")))
+    return Disturbance(*(Channel(offset=v) for v in values))
 
 
 DISTURBANCE_PRESETS = {

@@ -7,11 +7,12 @@ from enum import StrEnum
 
 from quadeso.blocks.control import CONTROLLERS, make_controller
 from quadeso.blocks.control.dfl import Feedback
-from quadeso.blocks.estimation import EsoInit
-from quadeso.disturbances import DisturbanceEntry, paper_disturbance
+from quadeso.blocks.estimation import EsoInit, EsoSettings
+from quadeso.disturbances import Disturbance, DisturbanceEntry, paper_disturbance
 from quadeso.errors import ConfigError
 from quadeso.references import circle_reference, hover_reference
 from quadeso.scenario import SCENARIO_FIELDS, Scenario, default_dt
+from quadeso.validation import check_enum, show
 
 
 class Experiment(StrEnum):
@@ -87,8 +88,9 @@ def reading_of(name: str) -> Reading:
     """Look up a named reading, with a clear error for an unknown name."""
     try:
         return READINGS[name]
-    except KeyError:
-        raise ConfigError(f"unknown reading '{name}'; known: {', '.join(READINGS)}") from None
+    except (KeyError, TypeError):
+        raise ConfigError(f"unknown reading {show(name)}; known: {', '.join(READINGS)}"
+                          ) from None
 
 
 def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", *,
@@ -106,15 +108,16 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
     except ValueError:
         raise ConfigError(f"experiment must be one of {[e.value for e in Experiment]}, "
                           f"got {experiment!r}") from None
-    if controller not in CONTROLLERS:
-        raise ConfigError(f"unknown controller {controller!r}; known: {', '.join(CONTROLLERS)}")
+    if not isinstance(controller, str) or controller not in CONTROLLERS:
+        raise ConfigError(f"unknown controller {show(controller)}; known: "
+                          f"{', '.join(CONTROLLERS)}")
     preset = CONTROLLERS[controller]
     base = reading_of(reading).settings()
     if "feedback" not in preset.options:
         base.pop("feedback")
     settings = {**base, **overrides}
-    entry = DisturbanceEntry(settings.pop("entry"))
-    eso_init = settings.pop("eso_init")
+    entry = check_enum("entry", settings.pop("entry"), DisturbanceEntry)
+    eso_init = check_enum("eso_init", settings.pop("eso_init"), EsoInit)
     options = {k: settings.pop(k) for k in list(settings) if k in preset.options}
     unknown = sorted(set(settings) - set(SCENARIO_FIELDS))
     if unknown:
@@ -127,10 +130,18 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
     ctrl, estimator = make_controller(controller, **options)
     if "estimator" in settings:
         estimator = settings.pop("estimator")
+        if estimator is not None and not isinstance(estimator, EsoSettings):
+            raise ConfigError(f"estimator must be an EsoSettings or None, got "
+                              f"{show(estimator)}")
     if estimator is not None:
-        estimator = replace(estimator, init=EsoInit(eso_init))
+        estimator = replace(estimator, init=eso_init)
     settings.setdefault("reference", hover_reference() if experiment is Experiment.HOVER
                         else circle_reference())
-    disturbance = settings.pop("disturbance", None) or paper_disturbance()
+    disturbance = settings.pop("disturbance", None)
+    if disturbance is None:
+        disturbance = paper_disturbance()
+    elif not isinstance(disturbance, Disturbance):
+        raise ConfigError(f"disturbance must be a Disturbance (e.g. paper_disturbance(), "
+                          f"no_disturbance()) or None for the paper's, got {show(disturbance)}")
     settings["disturbance"] = replace(disturbance, entry=entry)
     return Scenario(controller=ctrl, estimator=estimator, **settings)

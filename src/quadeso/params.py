@@ -62,7 +62,7 @@ class QuadrotorParams:
             if name not in values:
                 raise ConfigError(f"unknown quadrotor parameter '{name}'; "
                                   f"known: {', '.join(values)}")
-            values[name] *= factor
+            values[name] *= check_positive(f"scale factor of '{name}'", factor)
         return QuadrotorParams(**values)
 
 

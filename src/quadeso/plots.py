@@ -5,11 +5,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+
+try:
+    import matplotlib
+except ImportError:  # figures are an optional part of quadeso
+    raise ImportError("quadeso's figures need matplotlib: pip install 'quadeso[figures]'") from None
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-import numpy as np
 
 from quadeso.experiments import Experiment
 from quadeso.result import SimulationResult

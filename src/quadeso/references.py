@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from quadeso.errors import ConfigError
 from quadeso.signals import Channel, ChannelSet, Sine
+from quadeso.validation import check_finite, check_nonnegative, check_numbers, show
 
 
 def _zero() -> Channel:
@@ -21,6 +23,12 @@ class Reference(ChannelSet):
     z: Channel = field(default_factory=_zero)
     psi: Channel = field(default_factory=_zero)
 
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "z", "psi"):
+            if not isinstance(getattr(self, name), Channel):
+                raise ConfigError(f"reference channel '{name}' must be a "
+                                  f"quadeso.signals.Channel, got {show(getattr(self, name))}")
+
     @property
     def channels(self) -> tuple[Channel, ...]:
         """The four channels in the order of :data:`quadeso.states.AXES`."""
@@ -35,8 +43,9 @@ def hover_reference(position: tuple[float, float, float] = (1.0, -1.0, 2.0),
     would make the yaw error zero, yet Table I reports psi IAE 2.3562 = 1.5 pi/2, the IAE of the
     yaw loop going from pi/2 to 0.  So the yaw set point is 0, as in the circle experiment (34).
     """
-    return Reference(Channel(position[0]), Channel(position[1]), Channel(position[2]),
-                     Channel(yaw))
+    x, y, z = check_numbers("hover reference position", position, 3, unit="m", labels="xyz")
+    return Reference(Channel(x), Channel(y), Channel(z),
+                     Channel(check_finite("hover reference yaw", yaw)))
 
 
 PAPER_CIRCLE_FREQUENCY = 0.1257
@@ -46,6 +55,10 @@ PAPER_CIRCLE_FREQUENCY = 0.1257
 def circle_reference(radius: float = 5.0, frequency: float = PAPER_CIRCLE_FREQUENCY,
                      height: float = 2.0, yaw: float = 0.0) -> Reference:
     """Circle (34): R_x = r sin(w t), R_y = r sin(w t + pi/2), R_z = height, R_psi = yaw."""
+    radius = check_finite("circle radius", radius)
+    frequency = check_nonnegative("circle frequency", frequency, unit="rad/s")
+    height = check_finite("circle height", height)
+    yaw = check_finite("circle yaw", yaw)
     return Reference(Channel(terms=(Sine(radius, frequency),)),
                      Channel(terms=(Sine(radius, frequency, math.pi / 2),)),
                      Channel(height), Channel(yaw))

@@ -208,6 +208,10 @@ def run_paper(engine: Engine | str = Engine.COMPILED,
     return Reproduction(runs)
 
 
+INTERPRETATION_ROWS = len(Feedback) * len(DisturbanceEntry) * len(EsoInit)
+"""Rows of :func:`interpretation_table` before its final zero-thrust row."""
+
+
 def interpretation_table(progress: Callable[[str], None] | None = None, **overrides) -> list[dict]:
     """Relative difference to the paper of all 16 cells for every combination of readings.
 

@@ -97,7 +97,7 @@ def default_dt(control_rate: float | None = None) -> float:
     if control_rate is None:
         return DEFAULT_DT
     period = 1.0 / check_positive("control_rate", control_rate, unit="Hz")
-    return period / math.ceil(period / DEFAULT_DT - 1e-9)
+    return period / max(1, math.ceil(period / DEFAULT_DT - 1e-9))
 
 
 MAX_STEPS = 10**12
@@ -114,7 +114,10 @@ def whole_steps(duration: float, dt: float, what: str = "duration") -> int:
     if math.isfinite(n) and round(n) < 1:
         raise ConfigError(f"{what} = {duration:g} s is shorter than one step dt = {dt:g} s; "
                           f"a run needs at least one step")
-    if not math.isfinite(n) or abs(n - round(n)) > 1e-9 * max(1.0, n):
+    if not math.isfinite(n):
+        raise ConfigError(f"{what} = {duration:g} s at dt = {dt:g} s is not a finite number "
+                          f"of steps")
+    if abs(n - round(n)) > 1e-9 * max(1.0, n):
         raise ConfigError(
             f"dt = {dt:g} s does not divide {what} = {duration:g} s ({n:.6g} steps); a "
             f"partial last step would add error of its own. Use e.g. "
@@ -237,6 +240,10 @@ class Scenario:
                 raise ConfigError(
                     f"control period 1/{self.control_rate:g} Hz = {period:g} s is not a whole "
                     f"number of plant steps dt = {self.dt:g} s ({n:.6g}); choose dt = period/k")
+            samples = self.n_steps // round(n)
+            if self.measurement_delay > samples:
+                raise ConfigError(f"measurement_delay = {self.measurement_delay} samples is "
+                                  f"longer than the run ({samples} samples of {period:g} s)")
         else:
             if self.control_rate is not None:
                 raise ConfigError("control_rate is for sampled execution; continuous "

@@ -21,6 +21,7 @@ import numpy as np
 
 from quadeso._jit import jit, jit_inline
 from quadeso.errors import ConfigError
+from quadeso.validation import check_finite, check_nonnegative, show
 
 MAX_TERMS = 8
 """Most sinusoidal terms per channel that the packed (compiled) representation holds."""
@@ -45,12 +46,11 @@ class Sine:
     phase: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("amplitude", "frequency", "phase"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ConfigError(f"sine {name} must be a finite number, got {value!r}")
-        if self.frequency < 0:
-            raise ConfigError(f"sine frequency must be >= 0 rad/s, got {self.frequency}")
+        # Stored as Python floats (numpy scalars are welcome; bool, str, arrays are not).
+        for name in ("amplitude", "phase"):
+            object.__setattr__(self, name, check_finite(f"sine {name}", getattr(self, name)))
+        object.__setattr__(self, "frequency", check_nonnegative("sine frequency",
+                                                                self.frequency, unit="rad/s"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,8 +61,15 @@ class Channel:
     terms: tuple[Sine, ...] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.offset, int | float) or not math.isfinite(self.offset):
-            raise ConfigError(f"signal offset must be a finite number, got {self.offset!r}")
+        object.__setattr__(self, "offset", check_finite("signal offset", self.offset))
+        if isinstance(self.terms, Sine | str | bytes) or not hasattr(self.terms, "__iter__"):
+            raise ConfigError(f"signal terms must be a sequence of quadeso.signals.Sine, got "
+                              f"{show(self.terms)}")
+        object.__setattr__(self, "terms", tuple(self.terms))
+        for term in self.terms:
+            if not isinstance(term, Sine):
+                raise ConfigError(f"signal terms must be quadeso.signals.Sine terms, got "
+                                  f"{show(term)}")
         if len(self.terms) > MAX_TERMS:
             raise ConfigError(f"a signal channel holds at most {MAX_TERMS} sine terms, "
                               f"got {len(self.terms)}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import warnings
 from enum import StrEnum
 
 import numpy as np
@@ -33,8 +34,11 @@ class Engine(StrEnum):
     SOLVE_IVP = "solve_ivp"  #: scipy's adaptive solve_ivp (cross-check of the fixed step)
 
 
+IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+"""solve_ivp's integrators (the implicit ones suit a stiff observer, omega_q in the hundreds)."""
 DEFAULT_IVP_METHOD = "DOP853"
 DEFAULT_IVP_RTOL = 1e-10
+IVP_MIN_RTOL = 1e-13
 DEFAULT_IVP_ATOL = 1e-10
 DEFAULT_MEMORY_BUDGET = 2 * 1024**3
 """Largest recorded time series :func:`simulate` allocates [bytes] (2 GiB)."""
@@ -59,8 +63,19 @@ def simulate(scenario: Scenario, engine: Engine | str = Engine.COMPILED, *,
         A progress bar for runs longer than two seconds: None when stderr is a terminal.
     memory_budget : float
         A run whose recorded series would need more bytes is refused with ConfigError.
+    ivp_method, rtol, atol
+        solve_ivp's method (one of IVP_METHODS) and tolerances (rtol >= 1e-13, atol > 0).
     """
     engine, kernel = check_run(scenario, engine, memory_budget)
+    if engine is Engine.SOLVE_IVP:
+        if ivp_method not in IVP_METHODS:
+            raise ConfigError(f"ivp_method must be one of {list(IVP_METHODS)}, got "
+                              f"{ivp_method!r}")
+        rtol = check_positive("rtol", rtol)
+        atol = check_positive("atol", atol)
+        if rtol < IVP_MIN_RTOL:
+            raise ConfigError(f"rtol must be >= {IVP_MIN_RTOL:g} (solve_ivp works to about 100 "
+                              f"machine epsilons), got {rtol:g}")
     progress = check_progress_option(progress)
     packed = pack(scenario, kernel)
     bar = ProgressBar(scenario.duration, f"simulate ({engine.value})", "s", progress)
@@ -178,10 +193,25 @@ def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float, 
     kernel.evaluate(0.0, packed.z0, np.zeros(0), *args, kernel.scratch(*args[1:]),
                     np.zeros(kernel.N_SIG))
     reached = [0.0]
-    result, _ = run_watched(
-        lambda: _integrate_ivp(scenario, kernel, packed, method, rtol, atol, control, reached),
-        control, lambda: bar.update_to(reached[0]))
+
+    def work() -> SimulationResult:
+        # A diverging state overflows inside scipy's error norms before quadeso stops the run;
+        # the run's status says so, numpy's warnings would only repeat it.
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return _integrate_ivp(scenario, kernel, packed, method, rtol, atol, control,
+                                  reached)
+
+    result, _ = run_watched(work, control, lambda: bar.update_to(reached[0]))
     return result
+
+
+def _solution(sol, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(z (n, NZ), t (n,)) of a solve_ivp solution, (z0, 0) when it has no point at all."""
+    t = np.asarray(sol.t, dtype=float).ravel()
+    if t.size == 0:
+        return z0[None, :].copy(), np.zeros(1)
+    return np.asarray(sol.y, dtype=float).reshape(z0.size, t.size).T, t
 
 
 def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float, atol: float,
@@ -207,6 +237,9 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
     sig_now, no_s = np.zeros(kernel.N_SIG), np.zeros(0)
 
     def fun(t: float, z: np.ndarray) -> np.ndarray:
+        code = kernel.P.divergence(z[:kernel.NP]) if np.isfinite(z).all() else st.NONFINITE
+        if code != st.OK:  # stop at once, as the fixed-step engines do, not crawl on
+            raise _Stop(code, t)
         dz, code = kernel.evaluate(t, z, no_s, *args, buf, sig_now)
         if code != st.OK:
             raise _Stop(code, t)
@@ -221,17 +254,18 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
         sol = solve_ivp(fun, (0.0, scenario.duration), z0, method=method, t_eval=grid,
                         rtol=rtol, atol=atol, events=keep_going)
         if not sol.success:
-            status, t_stop = Status.NONFINITE, float(sol.t[-1]) if sol.t.size else 0.0
+            status, t_stop = Status.NONFINITE, float(sol.t[-1]) if len(sol.t) else 0.0
         elif sol.status == 1:
-            status, t_stop = Status.INTERRUPTED, float(sol.t[-1]) if sol.t.size else 0.0
-        z, t = sol.y.T, sol.t
+            status, t_stop = Status.INTERRUPTED, float(sol.t[-1]) if len(sol.t) else 0.0
+        z, t = _solution(sol, z0)
     except _Stop as stop:
-        status, t_stop = status_of(stop.code), stop.t
+        # solve_ivp's first-step estimate may probe at a NaN time when f(z0) overflows.
+        status, t_stop = status_of(stop.code), stop.t if math.isfinite(stop.t) else 0.0
         keep = grid[grid < stop.t]
         if keep.size >= 2:
             sol = solve_ivp(fun, (0.0, keep[-1]), z0, method=method, t_eval=keep, rtol=rtol,
                             atol=atol, events=keep_going)
-            z, t = sol.y.T, sol.t
+            z, t = _solution(sol, z0)
         else:
             z, t = z0[None, :], np.zeros(1)
     bad = np.array([not np.all(np.isfinite(zi)) or kernel.P.divergence(zi[:kernel.NP]) != st.OK

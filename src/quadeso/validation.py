@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Mapping, Sequence
 from enum import Enum
 from typing import TypeVar
 
@@ -11,16 +12,32 @@ from quadeso.errors import ConfigError
 
 E = TypeVar("E", bound=Enum)
 
+MAX_INT = 2**63 - 1
+"""Largest whole number a parameter may take: the packed records hold 64-bit integers."""
+
+SHOW_CHARS = 120
+"""Longest shown value in a message (longer ones are cut with an ellipsis)."""
+
+
+def show(value: object) -> str:
+    """``repr(value)`` on one line for a message: arrays as lists, cut to SHOW_CHARS."""
+    if hasattr(value, "tolist") and hasattr(value, "ndim") and getattr(value, "ndim", 0):
+        text = f"array({value.tolist()!r})"  # type: ignore[union-attr]
+    else:
+        text = repr(value)
+    text = " ".join(text.split())
+    return text if len(text) <= SHOW_CHARS else text[:SHOW_CHARS - 3] + "..."
+
 
 def _real(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ConfigError(f"{name} must be a number, got {value!r}")
+        raise ConfigError(f"{name} must be a number, got {show(value)}")
     try:
         out = float(value)
     except (OverflowError, ValueError):
-        raise ConfigError(f"{name} must be a finite number, got {value!r}") from None
+        raise ConfigError(f"{name} must be a finite number, got {show(value)}") from None
     if not math.isfinite(out):
-        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+        raise ConfigError(f"{name} must be a finite number, got {show(value)}")
     return out
 
 
@@ -34,7 +51,7 @@ def check_positive(name: str, value: object, unit: str = "") -> float:
     out = _real(name, value)
     if out <= 0:
         suffix = f" [{unit}]" if unit else ""
-        raise ConfigError(f"{name} must be > 0{suffix}, got {value!r}")
+        raise ConfigError(f"{name} must be > 0{suffix}, got {show(value)}")
     return out
 
 
@@ -43,24 +60,51 @@ def check_nonnegative(name: str, value: object, unit: str = "") -> float:
     out = _real(name, value)
     if out < 0:
         suffix = f" [{unit}]" if unit else ""
-        raise ConfigError(f"{name} must be >= 0{suffix}, got {value!r}")
+        raise ConfigError(f"{name} must be >= 0{suffix}, got {show(value)}")
     return out
+
+
+def check_numbers(name: str, value: object, length: int, unit: str = "",
+                  labels: Sequence[str] | None = None) -> tuple[float, ...]:
+    """``value`` as a tuple of ``length`` floats; ConfigError unless it is that many finite numbers.
+
+    ``labels`` name the components in messages (e.g. ``"xyz"``); by default their indices.
+    """
+    suffix = f" [{unit}]" if unit else ""
+    if isinstance(value, str | bytes | Mapping) or not hasattr(value, "__iter__"):
+        raise ConfigError(f"{name} must be {length} numbers{suffix}, got {show(value)}")
+    try:
+        items = tuple(value)  # type: ignore[arg-type]
+    except TypeError:
+        raise ConfigError(f"{name} must be {length} numbers{suffix}, got {show(value)}") from None
+    if len(items) != length:
+        raise ConfigError(f"{name} must be {length} numbers{suffix}, got {len(items)}: "
+                          f"{show(value)}")
+    labels = [str(i) for i in range(length)] if labels is None else list(labels)
+    return tuple(check_finite(f"{name} {label}", v) for label, v in zip(labels, items,
+                                                                         strict=True))
 
 
 def check_enum(name: str, value: object, enum: type[E]) -> E:
     """``value`` as a member of ``enum`` (a member or its value); ConfigError listing choices."""
     try:
         return enum(value)
-    except ValueError:
+    except (ValueError, TypeError):
         raise ConfigError(f"{name} must be one of {[e.value for e in enum]}, got "
-                          f"{value!r}") from None
+                          f"{show(value)}") from None
 
 
-def check_int(name: str, value: object, minimum: int | None = None) -> int:
-    """``value`` as an int; ConfigError unless it is a whole number (>= ``minimum``)."""
+def check_int(name: str, value: object, minimum: int | None = None,
+              maximum: int = MAX_INT) -> int:
+    """``value`` as an int; ConfigError unless it is a whole number in ``minimum..maximum``.
+
+    The default ``maximum`` is the largest 64-bit integer, which the packed records hold.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ConfigError(f"{name} must be a whole number, got {value!r}")
+        raise ConfigError(f"{name} must be a whole number, got {show(value)}")
     out = int(value)
     if minimum is not None and out < minimum:
-        raise ConfigError(f"{name} must be >= {minimum}, got {out}")
+        raise ConfigError(f"{name} must be >= {minimum}, got {show(out)}")
+    if out > maximum:
+        raise ConfigError(f"{name} must be <= {maximum}, got {show(out)}")
     return out

@@ -97,16 +97,29 @@ class EsoSettings:
     discretization: Discretization = Discretization.EULER
 
     def __post_init__(self) -> None:
-        check_positive("ESO omega_q", self.omega_q, unit="rad/s")
+        # Numbers are stored as Python floats and ints (numpy scalars are welcome).
+        object.__setattr__(self, "omega_q", check_positive("ESO omega_q", self.omega_q,
+                                                           unit="rad/s"))
         if self.omega_psi is not None:
-            check_positive("ESO omega_psi", self.omega_psi, unit="rad/s")
-        for name, order, r in (("order_q", self.order_q, 4), ("order_psi", self.order_psi, 2)):
-            check_int(f"ESO {name}", order)
+            object.__setattr__(self, "omega_psi", check_positive("ESO omega_psi",
+                                                                 self.omega_psi, unit="rad/s"))
+        for name, r in (("order_q", 4), ("order_psi", 2)):
+            order = check_int(f"ESO {name}", getattr(self, name))
             if not (r + 1 <= order <= MAX_ORDER):
                 raise ConfigError(f"ESO {name} must be between {r + 1} (relative degree + 1) "
                                   f"and {MAX_ORDER}, got {order}")
+            object.__setattr__(self, name, order)
         for name, enum in (("init", EsoInit), ("discretization", Discretization)):
             object.__setattr__(self, name, check_enum(f"ESO {name}", getattr(self, name), enum))
+        for name, order, omega in (("omega_q", self.order_q, self.omega_q),
+                                   ("omega_psi", self.order_psi, self.omega_psi)):
+            if omega is None:
+                continue
+            try:
+                eso_gains(order, omega)
+            except ConfigError:
+                raise ConfigError(f"ESO {name} = {omega:g} rad/s is too large: its gains "
+                                  f"C(n, i) omega^i of order {order} overflow") from None
 
     def axis(self, j: int) -> tuple[int, float]:
         """(order, omega) of axis j; order 0 when the axis has no ESO."""

@@ -14,6 +14,7 @@ from quadeso.blocks.control import dfl, pid
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.estimation import EsoSettings
 from quadeso.errors import ConfigError
+from quadeso.validation import show
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,8 +34,11 @@ class ControllerPreset:
 def _dfl(compensate: bool) -> Callable[..., tuple[ControllerParams, EsoSettings | None]]:
     def make(eso: EsoSettings | None = None, **options) -> tuple[ControllerParams,
                                                                  EsoSettings | None]:
+        if eso is not None and not isinstance(eso, EsoSettings):
+            raise ConfigError(f"controller option eso must be an EsoSettings or None, got "
+                              f"{show(eso)}")
         ctrl = dfl.FeedbackLinearization(compensate=compensate, **options)
-        return ctrl, ((eso or EsoSettings()) if ctrl.needs_estimator else None)
+        return ctrl, ((EsoSettings() if eso is None else eso) if ctrl.needs_estimator else None)
     return make
 
 
@@ -61,8 +65,8 @@ def make_controller(name: str, **options) -> tuple[ControllerParams, EsoSettings
     """Controller (and estimator) of a registered name, with its options."""
     try:
         preset = CONTROLLERS[name]
-    except KeyError:
-        raise ConfigError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}"
+    except (KeyError, TypeError):
+        raise ConfigError(f"unknown controller {show(name)}; known: {', '.join(CONTROLLERS)}"
                           ) from None
     unknown = sorted(set(options) - set(preset.options))
     if unknown:

@@ -38,6 +38,7 @@ import numpy as np
 from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.estimation import RK4_REAL_STABILITY_LIMIT
 from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
 from quadeso.signal_names import SignalInfo
@@ -69,6 +70,8 @@ MIN_TILT_COSINE = 0.2
 """The thrust's tilt compensation 1 / (cos phi cos theta) is limited to 1 / this."""
 MIN_VERTICAL_FRACTION = 0.1
 """f_z = a_z + g is kept >= this fraction of g when it sets the attitude targets."""
+MAX_BANDWIDTH = 1e100
+"""Largest bandwidth [rad/s] whose gains (up to omega^3) are finite numbers."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,11 +106,17 @@ class CascadedPID(ControllerParams):
     model: QuadrotorParams | None = None
 
     def __post_init__(self) -> None:
+        # Numbers are stored as Python floats (numpy scalars are welcome).
         for name in ("position_bandwidth", "attitude_bandwidth", "yaw_bandwidth"):
-            check_positive(f"PID {name}", getattr(self, name), unit="rad/s")
+            omega = check_positive(f"PID {name}", getattr(self, name), unit="rad/s")
+            if omega > MAX_BANDWIDTH:
+                raise ConfigError(f"PID {name} = {omega:g} rad/s is too large: its gains (up "
+                                  f"to omega^3) overflow; use at most {MAX_BANDWIDTH:g} rad/s")
+            object.__setattr__(self, name, omega)
         tilt = check_positive("PID max_tilt", self.max_tilt, unit="rad")
         if tilt >= math.pi / 2:
             raise ConfigError(f"PID max_tilt must be below pi/2 rad, got {self.max_tilt!r}")
+        object.__setattr__(self, "max_tilt", tilt)
         if not isinstance(self.feedforward, bool | np.bool_):
             raise ConfigError(f"PID feedforward must be True or False, got "
                               f"{self.feedforward!r}")
@@ -152,6 +161,29 @@ class CascadedPID(ControllerParams):
     def initial_state(self, scenario: Scenario) -> np.ndarray:
         """Integrators start at zero."""
         return np.zeros(N_STATE)
+
+    def check(self, scenario: Scenario) -> None:
+        """Refuse what the PID cannot run with.
+
+        An initial thrust (the PID has no dynamic extension to start with it), and an RK4 step
+        at which a loop's poles (all at -omega) make RK4 unstable.
+        """
+        if scenario.initial.thrust is not None:
+            raise ConfigError(f"initial thrust = {scenario.initial.thrust:g} N is the state of "
+                              f"feedback linearization's dynamic extension; the PID has none "
+                              f"(it commands the thrust directly); leave the initial thrust "
+                              f"None")
+        if scenario.sampled:
+            return
+        for name in ("position_bandwidth", "attitude_bandwidth", "yaw_bandwidth"):
+            omega = getattr(self, name)
+            if omega * scenario.dt >= RK4_REAL_STABILITY_LIMIT:
+                raise ConfigError(
+                    f"dt = {scenario.dt:g} s is too large for the PID {name} = {omega:g} "
+                    f"rad/s: omega*dt = {omega * scenario.dt:.4g}, and RK4 is unstable on a "
+                    f"loop with its poles at -omega beyond omega*dt = "
+                    f"{RK4_REAL_STABILITY_LIMIT:.4f}; use dt < "
+                    f"{RK4_REAL_STABILITY_LIMIT / omega:.4g} s")
 
 
 PARAMS_DTYPE = np.dtype([
