@@ -154,3 +154,14 @@ def test_model_mismatch_changes_the_result_and_the_eso_recovers_it():
     sf_mismatch = simulate(experiment_config("hover", "sf", plant=heavy)).metrics.iae
     assert mismatch["z"] != pytest.approx(nominal["z"], rel=1e-3)
     assert mismatch["z"] < sf_mismatch["z"]
+
+
+def test_no_state_decays_into_the_subnormal_range():
+    # The yaw error decays to the subnormal range after about 1000 s without the flush, where
+    # every operation on it is many times slower; with it, it becomes exactly zero.
+    r = simulate(experiment_config("hover", "sf-eso", duration=1200.0, record_every=4000))
+    names, states = r.signals.block("plant")
+    assert "plant.psi" in names
+    tiny = (states != 0) & (np.abs(states) < np.finfo(float).tiny)
+    assert r.ok and not tiny.any()
+    assert r.signals["plant.psi"][-1] == 0.0

@@ -23,8 +23,8 @@ try:
     if case == "batch":
         run_batch(Batch.replicate(experiment_config("hover", "sf-eso", duration=0.05), 2))
         # Interrupt during the second chunk, so that the first one has finished.
-        run_batch(Batch.replicate(experiment_config("hover", "sf-eso", duration=2000.0), 64),
-                  chunk=16, progress=lambda done, total: soon(0.5) if done == 16 else None)
+        run_batch(Batch.replicate(experiment_config("hover", "sf-eso", duration=200.0), 64),
+                  chunk=16, progress=lambda done, total: soon(0.05) if done == 16 else None)
         out["error"] = "not interrupted"
     else:
         engine = case

@@ -82,6 +82,8 @@ SIG_REF = SIG_VDIST + 4
 N_SIG = SIG_REF + 4
 
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)
+SMALLEST_NORMAL = 2.2250738585072014e-308
+"""Smallest positive normal float64; smaller state values are stored as zero."""
 CHECK_MASK = 1023
 """Steps between two looks at the stop request, minus one: 1024 steps, about a millisecond of
 compiled loop."""
@@ -307,7 +309,11 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
             break
         h_sixth = dt / 6.0
         for i in range(NZ):
-            z_next[i] = z[i] + h_sixth * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+            v = z[i] + h_sixth * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+            # Flush subnormal numbers to zero, as the processor's flush-to-zero mode would: a
+            # state decaying towards zero (the yaw after a few hundred seconds) otherwise
+            # enters the subnormal range, where every operation on it is many times slower.
+            z_next[i] = v if abs(v) >= SMALLEST_NORMAL else 0.0
         if nonfinite(z_next) or nonfinite(s):
             status = st.NONFINITE
             break
