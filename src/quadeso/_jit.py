@@ -13,10 +13,6 @@ import numba
 jit = numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 """Decorator for scalar-loop functions of the core (cached to disk after the first compile)."""
 
-jit_parallel = numba.njit(cache=True, nogil=True, parallel=True, fastmath=False,
-                          error_model="numpy")
-"""Decorator for the batch driver, whose outer loop runs on all cores with ``numba.prange``."""
-
 jit_inline = numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 """Decorator for the functions of the per-step hot path, which numba inlines into their callers.
 
@@ -26,4 +22,3 @@ order are the same as with :data:`jit`, so are the results; called from Python, 
 runs on its own like any other.
 """
 
-prange = numba.prange

@@ -11,6 +11,8 @@ not with whole records.
 from __future__ import annotations
 
 import math
+import os
+import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -122,6 +124,9 @@ VARYING: dict[str, VaryingField] = {f.name: f for f in (
 """Every field a batch may vary, by its name in the scenario."""
 
 DEFAULT_CHUNK = 8192
+BATCH_THREADS = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+    os.cpu_count() or 1)
+"""Worker threads of a batch: the cores this process may run on."""
 
 
 def _fail(index: int, name: str, message: str) -> ConfigError:
@@ -569,24 +574,47 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
 def _run_chunk(kernel, c: Chunk, start: int, stop: int, status: np.ndarray, steps: np.ndarray,
                z_final: np.ndarray, s_final: np.ndarray, max_err: np.ndarray,
                bar: ProgressBar) -> bool:
-    """Run scenarios start..stop-1 in a worker thread; True when Ctrl-C stopped them."""
+    """Run scenarios start..stop-1 on all cores; True when Ctrl-C stopped them.
+
+    Worker threads take scenarios one at a time and run each with the compiled ``integrate``
+    of single runs, which releases the GIL: a batch compiles nothing of its own.
+    """
     params = tuple(c.params[k] for k in BLOCK_KINDS)
-    if not getattr(kernel.integrate_batch, "signatures", True):
+    m = stop - start
+    control = new_control(m)
+    no_record = (np.zeros((0, kernel.NZ)), np.zeros((0, kernel.NS)),
+                 np.zeros((0, kernel.N_SIG)))
+
+    def run_one(i: int, n_steps: int, ctl: np.ndarray) -> None:
+        code, done, _, zf, sf, err = kernel.integrate(
+            *(p[i:i + 1] for p in params), c.z0[i], c.s0[i], float(c.dt[i]), n_steps,
+            int(c.n_sub[i]), int(c.delay[i]), 0, *no_record, ctl, i)
+        status[start + i], steps[start + i] = code, done
+        z_final[start + i], s_final[start + i], max_err[start + i] = zf, sf, err
+
+    if not getattr(kernel.integrate, "signatures", True):
         # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.
-        one = slice(0, 1)
-        kernel.integrate_batch(*(p[one] for p in params), c.z0[one], c.s0[one], c.dt[one],
-                               np.zeros(1, np.int64), c.n_sub[one], c.delay[one],
-                               np.zeros(1, np.int64), np.zeros(1, np.int64),
-                               np.zeros((1, kernel.NZ)), np.zeros((1, kernel.NS)),
-                               np.zeros((1, 4)), new_control(1))
-    control = new_control(stop - start)
-    total_steps = np.maximum(c.n_steps, 1).astype(float)
+        run_one(0, 0, new_control(m))
+    following = iter(range(m))
+    lock = threading.Lock()
+
+    def worker() -> None:
+        while not control[0]:
+            with lock:
+                i = next(following, None)
+            if i is None:
+                return
+            run_one(i, int(c.n_steps[i]), control)
 
     def work() -> None:
-        kernel.integrate_batch(*params, c.z0, c.s0, c.dt, c.n_steps, c.n_sub, c.delay,
-                               status[start:stop], steps[start:stop], z_final[start:stop],
-                               s_final[start:stop], max_err[start:stop], control)
+        threads = [threading.Thread(target=worker, name=f"quadeso-batch-{j}", daemon=True)
+                   for j in range(min(m, BATCH_THREADS))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
 
+    total_steps = np.maximum(c.n_steps, 1).astype(float)
     _, interrupted = run_watched(
         work, control, lambda: bar.update_to(start + float(np.sum(control[1:] / total_steps))))
     bar.update_to(stop)

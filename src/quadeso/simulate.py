@@ -268,6 +268,8 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
             z, t = _solution(sol, z0)
         else:
             z, t = z0[None, :], np.zeros(1)
+    # Rows as contiguous arrays, the layout of solve_ivp's own calls: one compiled variant.
+    z = np.ascontiguousarray(z)
     bad = np.array([not np.all(np.isfinite(zi)) or kernel.P.divergence(zi[:kernel.NP]) != st.OK
                     for zi in z], dtype=bool)
     if bad.any():

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from quadeso import status as st
-from quadeso._jit import jit, jit_inline, jit_parallel, prange
+from quadeso._jit import jit, jit_inline
 import {plant} as P
 import {actuation} as A
 import {sensing} as SN
@@ -325,26 +325,6 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
     return status, steps_done, n_stored, buf[0]["z"].copy(), buf[0]["s"].copy(), max_err
 
 
-@jit_parallel
-def integrate_batch(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, status,
-                    steps_done, z_final, s_final, max_err, control):
-    """:func:`integrate` for every scenario in parallel, keeping only end results.
-
-    ``control`` is (1 + N,): the stop request, then the steps done by each scenario.
-    """
-    for i in prange(pp.shape[0]):
-        st_i, nd, _, zf, sf, me = integrate(
-            pp[i:i + 1], pa[i:i + 1], ps[i:i + 1], pd[i:i + 1], pr[i:i + 1], pe[i:i + 1],
-            pc[i:i + 1], z0[i], s0[i], dt[i], n_steps[i],
-            n_sub[i], delay[i], 0, np.zeros((0, NZ)), np.zeros((0, NS)),
-            np.zeros((0, N_SIG)), control, i)
-        status[i] = st_i
-        steps_done[i] = nd
-        copy_into(z_final[i], zf)
-        copy_into(s_final[i], sf)
-        copy_into(max_err[i], me)
-
-
 # Entry points called from Python take each block's parameters as a (1,)-array of its record,
 # as :func:`integrate` does.
 
@@ -356,28 +336,40 @@ def scratch(pa, ps, pd, pr, pe, pc):
 
 
 @jit
-def evaluate(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
-    """The loop at (t, z, s) outside the integrator: (dz/dt, status), signals into ``out``.
-
-    Parameters as in :func:`run`; ``buf`` is a scratch from :func:`scratch` for them (it may be
-    reused across calls: the blocks' caches are keyed by time and the bus holds nothing else),
-    ``out`` (N_SIG,) receives the recorded signals.  In continuous execution dz/dt is what
-    adaptive integrators need; in sampled execution this is the first control sample taken at
-    (t, z, s), with s left unchanged, and dz/dt is the plant's with the command just computed.
-    """
+def evaluate_sampled(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
+    """:func:`evaluate` of sampled execution."""
     w = buf[0]
     dz = w["z_next"]
-    if SAMPLED:
-        hist = np.zeros((1, NM))
-        s_copy = s.copy()
-        status = sample_into(t, z, s_copy, 0, 0, 0.0, pp[0], ps[0], pd[0], pr[0], pe[0], pc[0],
-                             w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"], hist)
-        if status == st.OK:
-            status = plant_rhs_into(t, z, pp[0], pa[0], pd[0], pr[0], w["wa"], w["wd"],
-                                    w["wr"], w["bus"], dz)
-    else:
-        status = rhs_into(t, z, pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], w["wa"],
-                          w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"], dz)
+    hist = np.zeros((1, NM))
+    s_copy = s.copy()
+    status = sample_into(t, z, s_copy, 0, 0, 0.0, pp[0], ps[0], pd[0], pr[0], pe[0], pc[0],
+                         w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"], hist)
+    if status == st.OK:
+        status = plant_rhs_into(t, z, pp[0], pa[0], pd[0], pr[0], w["wa"], w["wd"], w["wr"],
+                                w["bus"], dz)
     store_signals(w["bus"], out)
     return buf[0]["z_next"].copy(), status
+
+
+@jit
+def evaluate_continuous(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
+    """:func:`evaluate` of continuous execution."""
+    w = buf[0]
+    dz = w["z_next"]
+    status = rhs_into(t, z, pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], w["wa"], w["ws"],
+                      w["wd"], w["wr"], w["we"], w["wc"], w["bus"], dz)
+    store_signals(w["bus"], out)
+    return buf[0]["z_next"].copy(), status
+
+
+evaluate = evaluate_sampled if SAMPLED else evaluate_continuous
+"""The loop at (t, z, s) outside the integrator: (dz/dt, status), signals into ``out``.
+
+Parameters as in :func:`integrate`; ``buf`` is a scratch from :func:`scratch` for them (it may
+be reused across calls: the blocks' caches are keyed by time and the bus holds nothing else),
+``out`` (N_SIG,) receives the recorded signals.  In continuous execution dz/dt is what adaptive
+integrators need; in sampled execution this is the first control sample taken at (t, z, s),
+with s left unchanged, and dz/dt is the plant's with the command just computed.  Only the
+execution's own variant is ever compiled.
+"""
 '''
