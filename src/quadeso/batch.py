@@ -597,14 +597,19 @@ def _run_chunk(kernel, c: Chunk, start: int, stop: int, status: np.ndarray, step
         run_one(0, 0, new_control(m))
     following = iter(range(m))
     lock = threading.Lock()
+    errors: list[BaseException] = []
 
     def worker() -> None:
-        while not control[0]:
-            with lock:
-                i = next(following, None)
-            if i is None:
-                return
-            run_one(i, int(c.n_steps[i]), control)
+        try:
+            while not control[0]:
+                with lock:
+                    i = next(following, None)
+                if i is None:
+                    return
+                run_one(i, int(c.n_steps[i]), control)
+        except BaseException as err:  # stop the others, and raise it in the caller
+            control[0] = 1
+            errors.append(err)
 
     def work() -> None:
         threads = [threading.Thread(target=worker, name=f"quadeso-batch-{j}", daemon=True)
@@ -613,6 +618,8 @@ def _run_chunk(kernel, c: Chunk, start: int, stop: int, status: np.ndarray, step
             t.start()
         for t in threads:
             t.join()
+        if errors:
+            raise errors[0]
 
     total_steps = np.maximum(c.n_steps, 1).astype(float)
     _, interrupted = run_watched(
