@@ -103,7 +103,7 @@ allocations cost about twice the time per step); and views of record fields carr
 reference count."""
 
 
-@jit
+@jit_inline
 def new_scratch(pa, ps, pd, pr, pe, pc):
     """The (1,)-array of SCRATCH_DTYPE for one run, each block's work prepared."""
     buf = np.zeros(1, dtype=SCRATCH_DTYPE)
