@@ -249,9 +249,26 @@ def _require_figures(what: str) -> None:
                           f"'quadeso[figures]' (or matplotlib)")
 
 
-def _discard(out) -> None:
-    if out is not None:
-        out.discard_if_empty()
+def _compute(out, work, keep_partial: bool = True):
+    """(value, exit code, seconds) of ``work()``, keeping what an interrupt left.
+
+    With ``keep_partial``, Ctrl-C gives the partial value of :class:`Interrupted` and code 130;
+    any other failure (and, without it, Ctrl-C too) removes the output folders created for
+    ``out`` (still empty) before it propagates.
+    """
+    start = time.perf_counter()
+    try:
+        try:
+            value, code = work(), 0
+        except Interrupted as stop:
+            if not keep_partial:
+                raise
+            value, code = stop.partial, EXIT_INTERRUPTED
+    except BaseException:
+        if out is not None:
+            out.discard_if_empty()
+        raise
+    return value, code, time.perf_counter() - start
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -265,18 +282,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if not args.no_figures:
         _require_figures("drawing the figures (skip them with --no-figures)")
     out = _prepare_out(args.out, output_names(figures=not args.no_figures, csv=not args.no_csv))
-    code = 0
-    try:
-        _warm_core(scenarios[:2])
-        start = time.perf_counter()
-        try:
-            rep = run_paper(args.engine, **settings)
-        except Interrupted as stop:
-            rep, code = stop.partial, EXIT_INTERRUPTED
-        elapsed = time.perf_counter() - start
-    except BaseException:
-        _discard(out)
-        raise
+    _compute(out, lambda: _warm_core(scenarios[:2]), keep_partial=False)
+    rep, code, elapsed = _compute(out, lambda: run_paper(args.engine, **settings))
     print(rep.format_tables())
     for e, c in rep.failed:
         print(f"quadeso reproduce: {e.value}/{c} failed: {rep.runs[e, c].message}",
@@ -321,18 +328,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.out is not None:
         _require_figures("--out (it writes figures with the time series)")
     out = _prepare_out(args.out, [f"{stem}.csv", f"{stem}_time.png", f"{stem}_eso.png"])
-    code = 0
-    try:
-        _warm_core([scenario])
-        start = time.perf_counter()
-        try:
-            result = simulate(scenario, args.engine, memory_budget=budget)
-        except Interrupted as stop:
-            result, code = stop.partial, EXIT_INTERRUPTED
-        elapsed = time.perf_counter() - start
-    except BaseException:
-        _discard(out)
-        raise
+    _compute(out, lambda: _warm_core([scenario]), keep_partial=False)
+    result, code, elapsed = _compute(out, lambda: simulate(scenario, args.engine,
+                                                           memory_budget=budget))
     _print_metrics(result, f"{args.experiment} / {result.label} / {scenario.execution.value}: "
                            f"{result.message} ({elapsed:.3f} s, {args.engine})")
     if out is not None:
@@ -365,7 +363,6 @@ def _cmd_interpretations(args: argparse.Namespace) -> int:
     from quadeso.watch import ProgressBar
 
     out = _prepare_out(args.out, ["interpretations.md", "interpretations.json"])
-    code = 0
     bar = ProgressBar(INTERPRETATION_ROWS, "interpretations", "reading")
     done = [0]
 
@@ -374,13 +371,8 @@ def _cmd_interpretations(args: argparse.Namespace) -> int:
         bar.update_to(done[0])
 
     try:
-        try:
-            rows = interpretation_table(progress=advance, dt=args.dt)
-        except Interrupted as stop:
-            rows, code = stop.partial, EXIT_INTERRUPTED
-    except BaseException:
-        _discard(out)
-        raise
+        rows, code, _ = _compute(out, lambda: interpretation_table(progress=advance,
+                                                                   dt=args.dt))
     finally:
         bar.close()
     text = format_interpretation_markdown(rows)
