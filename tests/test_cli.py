@@ -7,6 +7,7 @@ import sys
 import pytest
 
 from quadeso.cli import main
+from quadeso.export import csv_table_lines
 
 
 def run_cli(*args):
@@ -70,7 +71,7 @@ def test_reproduce_writes_tables_and_figures(tmp_path, capsys):
     for name in ("fig2_hover.png", "fig3_circle.png", "eso_disturbance_hover.png",
                  "hover_sf-eso.csv", "circle_sf.csv"):
         assert (tmp_path / name).stat().st_size > 1000
-    header = (tmp_path / "hover_sf.csv").read_text().splitlines()[0]
+    header = csv_table_lines((tmp_path / "hover_sf.csv").read_text())[0]
     assert header.startswith("t [s],plant.x [m],plant.vx [m/s]")
     assert "analysis.d_true_x" in header and "estimation.d_hat_z" in header
 
@@ -79,7 +80,7 @@ def test_simulate_out_writes_series_and_figures(tmp_path, capsys):
     code = main(["simulate", "--experiment", "circle", "--controller", "sf-eso", "--duration",
                  "2", "--out", str(tmp_path)])
     assert code == 0
-    rows = (tmp_path / "circle_sf-eso.csv").read_text().splitlines()
+    rows = csv_table_lines((tmp_path / "circle_sf-eso.csv").read_text())
     assert len(rows) == 1 + 2 / 0.005 + 1  # header + every grid point from 0 to 2 s
     assert (tmp_path / "circle_sf-eso_time.png").stat().st_size > 1000
     assert (tmp_path / "circle_sf-eso_eso.png").stat().st_size > 1000

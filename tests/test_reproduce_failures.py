@@ -7,7 +7,7 @@ from dataclasses import replace
 import pytest
 
 from quadeso.experiments import PAPER_TABLES, Experiment, experiment_config
-from quadeso.export import json_safe, write_timeseries_csv
+from quadeso.export import csv_table_lines, json_safe, write_timeseries_csv
 from quadeso.reproduce import (
     Reproduction,
     format_interpretation_markdown,
@@ -157,7 +157,7 @@ def test_write_outputs_leaves_failed_runs_out_of_the_figures(mixed, tmp_path):
     # so the ESO figure (SF-ESO only) is not written, and there was no circle run
     assert names == ["fig2_hover.png", "hover_sf-eso.csv", "hover_sf.csv", "tables.json"]
     assert sorted(p.name for p in tmp_path.iterdir()) == names
-    rows = (tmp_path / "hover_sf-eso.csv").read_text().splitlines()
+    rows = csv_table_lines((tmp_path / "hover_sf-eso.csv").read_text())
     assert len(rows) == 1 + 14
     assert set(names) <= set(output_names())
 
@@ -165,7 +165,7 @@ def test_write_outputs_leaves_failed_runs_out_of_the_figures(mixed, tmp_path):
 def test_a_csv_of_a_run_without_samples_is_only_a_header(singular, tmp_path):
     result = singular.runs[HOVER, "sf-eso"]
     assert len(result.t) == 0
-    lines = write_timeseries_csv(result, tmp_path / "x.csv").read_text().splitlines()
+    lines = csv_table_lines(write_timeseries_csv(result, tmp_path / "x.csv").read_text())
     assert len(lines) == 1 and lines[0].startswith("t [s],plant.x [m]")
 
 

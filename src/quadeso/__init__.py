@@ -33,6 +33,7 @@ _SOURCES: dict[str, tuple[str, ...]] = {
     "quadeso.references": ("Reference", "circle_reference", "hover_reference"),
     "quadeso.result": ("Metrics", "SignalTable", "SimulationResult"),
     "quadeso.scenario": ("Execution", "InitialCondition", "Scenario"),
+    "quadeso.scenario_file": ("dump_scenario", "load_scenario", "write_scenario"),
     "quadeso.simulate": ("Engine", "simulate"),
     "quadeso.status": ("Status",),
 }

@@ -1,9 +1,10 @@
 """quadeso: simulate disturbance-rejection control of a quadrotor.
 
 Reproduce the paper's Tables I and II and Figures 2 and 3 (``quadeso reproduce``), run one
-experiment with any controller and option (``quadeso simulate``), compare every reading of the
-paper's open choices (``quadeso interpretations``) or time quadeso against scipy and
-python-control (``quadeso bench``).  ``quadeso COMMAND --help`` lists each command's options
+experiment with any controller and option (``quadeso simulate``) or one scenario file
+(``quadeso run``), compare every reading of the paper's open choices
+(``quadeso interpretations``) or time quadeso against scipy and python-control
+(``quadeso bench``).  ``quadeso COMMAND --help`` lists each command's options
 and their defaults.
 """
 
@@ -241,6 +242,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="refuse a run whose recorded series need more [GiB] "
                         "(default: %(default)g)")
 
+    p = sub.add_parser("run", help="run one scenario file")
+    p.add_argument("file", type=Path, metavar="FILE",
+                   help="scenario file (TOML), or a CSV or JSON result of quadeso, whose "
+                        "embedded scenario is run again")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="folder for STEM.json (metrics, status, the scenario and the quadeso "
+                        "version) and, when the scenario records time series, STEM.csv "
+                        "(STEM: the file's name without suffix; default: write none)")
+    p.add_argument("--engine", choices=[e.value for e in Engine], default=Engine.COMPILED.value,
+                   help="integrator (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
+    p.add_argument("--memory-budget", type=_number("positive"), metavar="GIB",
+                   default=DEFAULT_MEMORY_BUDGET / 2**30,
+                   help="refuse a run whose recorded series need more [GiB] "
+                        "(default: %(default)g)")
+
     p = sub.add_parser("interpretations",
                        help="how close every reading of the paper's open choices gets")
     p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT, metavar="S",
@@ -387,6 +404,36 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0 if result.ok else EXIT_SIMULATION_FAILED
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from quadeso.export import json_safe, result_json, write_json, write_timeseries_csv
+    from quadeso.scenario_file import embedded_scenario
+    from quadeso.simulate import check_run, simulate
+
+    scenario = embedded_scenario(args.file)
+    budget = args.memory_budget * 2**30
+    check_run(scenario, args.engine, budget)
+    stem = args.file.stem
+    out = _prepare_out(args.out, [f"{stem}.json"] + ([f"{stem}.csv"] if scenario.record else []))
+    _compute(out, lambda: _warm_core([scenario]), keep_partial=False)
+    result, code, elapsed = _compute(out, lambda: simulate(scenario, args.engine,
+                                                           memory_budget=budget))
+    _print_metrics(result, f"{args.file.name} / {result.label} / {scenario.execution.value}: "
+                           f"{result.message} ({elapsed:.3f} s, {args.engine})")
+    if out is not None:
+        paths = [write_json(result_json(result, elapsed), out / f"{stem}.json")]
+        if scenario.record:
+            paths.append(write_timeseries_csv(result, out / f"{stem}.csv"))
+        print(f"wrote {', '.join(p.name for p in paths)} to {args.out}/")
+    if args.json:
+        print(json.dumps(json_safe({**result.metrics.as_dict(), "status": result.status.value,
+                                    "message": result.message, "t_stop": result.t_stop,
+                                    "wall_time_s": elapsed}), allow_nan=False))
+    if code:
+        print(f"quadeso run: {result.message}", file=sys.stderr)
+        return code
+    return 0 if result.ok else EXIT_SIMULATION_FAILED
+
+
 def _cmd_interpretations(args: argparse.Namespace) -> int:
     from quadeso.export import write_json
     from quadeso.output import atomic_write_text
@@ -450,7 +497,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return main_bench(args.quick, args.dt, args.json)
 
 
-COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate,
+COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "run": _cmd_run,
             "interpretations": _cmd_interpretations, "conditions": _cmd_conditions,
             "bench": _cmd_bench}
 

@@ -36,14 +36,44 @@ def timeseries_columns(result: SimulationResult) -> tuple[list[str], np.ndarray]
 def write_timeseries_csv(result: SimulationResult, path: Path) -> Path:
     """Write every stored signal of ``result`` as CSV with a header row.
 
+    The file starts with comment lines (``#``) that hold the quadeso version and the
+    scenario file of the run (see :func:`quadeso.scenario_file.scenario_comment`; read it
+    back with :func:`quadeso.scenario_file.embedded_scenario`); then come the header row and
+    the data.  Readers skip the comment with e.g. ``numpy.loadtxt(path, delimiter=",",
+    skiprows=...)`` or ``pandas.read_csv(path, comment="#")``.
+
     The file appears complete or not at all (see :func:`quadeso.output.atomic_write`); a
-    result without recorded rows gives the header alone.  A missing folder is created.
+    result without recorded rows gives the comment and the header alone.  A missing folder is
+    created.
     """
+    from quadeso.scenario_file import scenario_comment
+
     names, table = timeseries_columns(result)
+    header = scenario_comment(result.scenario) + ",".join(names)
     path = Path(path)
     ensure_folder(path.parent)
     return atomic_write(path, lambda tmp: np.savetxt(
-        tmp, table, delimiter=",", header=",".join(names), comments="", fmt="%.10g"))
+        tmp, table, delimiter=",", header=header, comments="", fmt="%.10g"))
+
+
+def csv_table_lines(text: str) -> list[str]:
+    """The header row and data rows of a CSV written by :func:`write_timeseries_csv`."""
+    return [line for line in text.splitlines() if not line.startswith("#")]
+
+
+def result_json(result: SimulationResult, wall_time_s: float | None = None) -> dict:
+    """The JSON record of one run: version, scenario, status, message, t_stop and metrics.
+
+    Its ``scenario`` loads back with :func:`quadeso.scenario_file.scenario_from_dict`.
+    """
+    from quadeso.scenario_file import provenance
+
+    out = {**provenance(result.scenario), "label": result.label, "engine": result.engine,
+           "status": result.status.value, "message": result.message,
+           "t_stop": result.t_stop, "metrics": result.metrics.as_dict()}
+    if wall_time_s is not None:
+        out["wall_time_s"] = wall_time_s
+    return out
 
 
 def json_safe(obj: Any) -> Any:

@@ -7,6 +7,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from quadeso import __version__
 from quadeso.blocks.control.dfl import Feedback
 from quadeso.blocks.estimation import EsoInit
 from quadeso.disturbances import DisturbanceEntry
@@ -20,6 +21,7 @@ from quadeso.experiments import (
 )
 from quadeso.result import SimulationResult
 from quadeso.scenario import InitialCondition
+from quadeso.scenario_file import scenario_to_dict
 from quadeso.simulate import Engine, simulate
 from quadeso.states import AXES
 
@@ -118,8 +120,9 @@ class Reproduction:
         ``relative_difference`` (None for failed runs), ``reduction_percent`` (axes None when
         SF or SF-ESO failed), ``paper_reduction_percent``, ``settings``, ``status`` (the
         message of every run by "experiment/label"), ``runs`` ({experiment: {label:
-        {"status", "ok", "t_stop", "message"}}}) and ``failed`` (the "experiment/label" of
-        every failed run).
+        {"status", "ok", "t_stop", "message"}}}), ``failed`` (the "experiment/label" of
+        every failed run), ``quadeso_version`` and ``scenarios`` (the scenario of every run by
+        "experiment_controller", as :func:`quadeso.scenario_file.scenario_to_dict` gives it).
         """
         out: dict = self.iae()
         out["paper"] = PAPER_TABLES
@@ -144,6 +147,9 @@ class Reproduction:
                                  for label, r in self._by_label(e).items()}
                        for e in Experiment}
         out["failed"] = [f"{e.value}/{self.runs[e, c].label}" for e, c in self.failed]
+        out["quadeso_version"] = __version__
+        out["scenarios"] = {f"{e.value}_{c}": scenario_to_dict(r.scenario)
+                            for (e, c), r in self.runs.items()}
         return out
 
     def format_tables(self) -> str:
