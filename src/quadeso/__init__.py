@@ -34,6 +34,7 @@ _SOURCES: dict[str, tuple[str, ...]] = {
     "quadeso.result": ("Metrics", "SignalTable", "SimulationResult"),
     "quadeso.scenario": ("Execution", "InitialCondition", "Scenario"),
     "quadeso.scenario_file": ("dump_scenario", "load_scenario", "write_scenario"),
+    "quadeso.study": ("Study", "load_study", "read_study", "run_study"),
     "quadeso.simulate": ("Engine", "simulate"),
     "quadeso.status": ("Status",),
 }

@@ -1,11 +1,11 @@
 """quadeso: simulate disturbance-rejection control of a quadrotor.
 
 Reproduce the paper's Tables I and II and Figures 2 and 3 (``quadeso reproduce``), run one
-experiment with any controller and option (``quadeso simulate``) or one scenario file
-(``quadeso run``), compare every reading of the paper's open choices
-(``quadeso interpretations``) or time quadeso against scipy and python-control
-(``quadeso bench``).  ``quadeso COMMAND --help`` lists each command's options
-and their defaults.
+experiment with any controller and option (``quadeso simulate``), one scenario file
+(``quadeso run``) or a study of many (``quadeso study``), compare every reading of the paper's
+open choices (``quadeso interpretations``) or time quadeso against scipy and python-control
+(``quadeso bench``).  ``quadeso COMMAND --help`` lists each command's options and their
+defaults.
 """
 
 from __future__ import annotations
@@ -258,6 +258,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="refuse a run whose recorded series need more [GiB] "
                         "(default: %(default)g)")
 
+    p = sub.add_parser("study", help="run a study file (sweeps, random draws, seeds) into a "
+                                     "Parquet dataset")
+    p.add_argument("file", type=Path, metavar="FILE", help="study file (TOML)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="dataset folder: one Parquet file per chunk and _study.json (default: "
+                        "results/STEM, STEM the file's name without suffix)")
+    p.add_argument("--resume", action="store_true",
+                   help="run only the chunks missing from DIR (which must hold the same "
+                        "study); without it a DIR holding a dataset is refused")
+    p.add_argument("--chunk", type=int, default=None, metavar="N",
+                   help="scenarios per chunk, one Parquet file each (default: the file's "
+                        "study.chunk, else 1024; a resume keeps the folder's)")
+
     p = sub.add_parser("interpretations",
                        help="how close every reading of the paper's open choices gets")
     p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT, metavar="S",
@@ -434,6 +447,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0 if result.ok else EXIT_SIMULATION_FAILED
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from quadeso.study import default_folder, load_study, run_study
+
+    study = load_study(args.file)
+    if args.chunk is not None:
+        study = replace(study, chunk=args.chunk)
+    folder = args.out if args.out is not None else default_folder(args.file)
+    run, code, elapsed = _compute(None, lambda: run_study(study, folder, resume=args.resume))
+    print(f"{run.scenarios} of {len(study)} scenarios in {len(run.written) + len(run.kept)} of "
+          f"{run.n_chunks} chunks ({len(run.written)} run in {elapsed:.1f} s, "
+          f"{len(run.kept)} kept); {run.failures} did not reach their final time; dataset "
+          f"in {folder}/")
+    if code:
+        print(f"quadeso study: interrupted; the chunks written are kept: run it again with "
+              f"--resume --out {folder}", file=sys.stderr)
+    return code
+
+
 def _cmd_interpretations(args: argparse.Namespace) -> int:
     from quadeso.export import write_json
     from quadeso.output import atomic_write_text
@@ -498,6 +531,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "run": _cmd_run,
+            "study": _cmd_study,
             "interpretations": _cmd_interpretations, "conditions": _cmd_conditions,
             "bench": _cmd_bench}
 

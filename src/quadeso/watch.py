@@ -72,6 +72,11 @@ class ProgressBar:
             self._bar.n = done
             self._bar.refresh()
 
+    def note(self, text: str) -> None:
+        """Show ``text`` after the counts (e.g. the failures so far)."""
+        if self._bar is not None:
+            self._bar.set_postfix_str(text, refresh=True)
+
     def close(self) -> None:
         """Remove the bar."""
         if self._bar is not None:
