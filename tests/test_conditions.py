@@ -12,6 +12,7 @@ Compositions used (each costs one numba compile when cold):
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from functools import cache
 
 import numpy as np
@@ -19,7 +20,8 @@ import pytest
 
 from quadeso.actuators import reference_rotors
 from quadeso.batch import Batch, run_batch
-from quadeso.blocks.estimation import EsoSettings
+from quadeso.blocks import estimation
+from quadeso.blocks.estimation import Discretization, EsoSettings
 from quadeso.design import PAPER_GAINS
 from quadeso.disturbances import no_disturbance
 from quadeso.errors import ConfigError
@@ -92,15 +94,72 @@ def test_slow_position_is_held_between_its_samples():
     assert abs(np.var(err) / SIGMA**2 - 1.0) < 5.0 * math.sqrt(2.0 / err.size)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the ESO's fresh-weighted Euler correction (gain x5 at a new measurement, prediction "
-    "only in between) has an error map of spectral radius 5.99 at 500 Hz control / 100 Hz "
-    "position with omega_q = 70: the run diverges within 0.1 s, yet the scenario is accepted "
-    "(it is the realistic preset's mocap rate)"))
-def test_motion_capture_rate_at_500_hz_is_stable():
-    r = simulate(sampled(duration=1.0, eso_init="measurement",
-                         sensors=Sensors(position_noise=SIGMA, position_rate=RATE / 5)))
+@pytest.mark.parametrize("method", list(Discretization))
+@pytest.mark.parametrize(("order", "every"), [(5, 5), (5, 1), (3, 5), (6, 10)])
+def test_multirate_predict_places_the_error_map_at_exp_minus_omega_h(method, order, every):
+    # Over one measurement period H = every h the error maps by Phi^every (I - L C); its
+    # characteristic polynomial must be (z - exp(-omega H))^order (coefficients compared:
+    # the eigenvalues of a repeated root are too sensitive to compare one by one).
+    h, omega = 1.0 / RATE, 70.0
+    gain = estimation.multirate_gains(order, omega, h, every, method)
+    m = estimation.error_map(order, gain, h, every, method)
+    pole = math.exp(-omega * every * h)
+    want = np.poly([pole] * order)
+    np.testing.assert_allclose(np.poly(m), want, rtol=1e-8, atol=1e-10)
+    assert max(abs(np.linalg.eigvals(m))) < 1.0
+
+
+def eso_replay(r, every: int) -> np.ndarray:
+    """The multirate 'predict' ESO of axis x recomputed in numpy from the recorded y and v.
+
+    At a sample that brings a new position it corrects by L (y - y_hat), then it advances by
+    forward Euler of the prediction (the chain driven by v) over one control period.
+    """
+    p = r.scenario.estimator
+    h = r.scenario.sample_period
+    gain = estimation.multirate_gains(p.order_q, p.omega_q, h, every, Discretization.EULER)
+    y, v = r.signals["sensing.y_x"], r.signals["control.v_x"]
+    xe = np.zeros(p.order_q)
+    xe[0] = y[0]  # init 'measurement'
+    out = []
+    for k in range(len(r.t) - 1):  # a sample at every grid point but the last (t = T)
+        if k % every == 0:
+            xe = xe + gain * (y[k] - xe[0])
+        step = np.append(xe[1:], 0.0)
+        step[3] += v[k]
+        xe = xe + h * step
+        out.append(xe.copy())  # the loop records the observer after its sample's update
+    return np.array(out)
+
+
+def multirate_run(multirate: str, duration: float = 2.0, noise: float = 0.0):
+    return simulate(sampled(duration=duration, eso_init="measurement", eso_multirate=multirate,
+                            sensors=Sensors(position_noise=noise, position_rate=RATE / 5)))
+
+
+def test_multirate_predict_in_the_loop_equals_its_recursion():
+    r = multirate_run("predict")
     assert r.status is Status.OK
+    got = r.signals.columns([f"estimation.x_{i}" for i in range(5)])[:-1]
+    np.testing.assert_allclose(got, eso_replay(r, 5), rtol=1e-9, atol=1e-9)
+
+
+def test_motion_capture_rate_at_500_hz_predict_matches_the_single_rate_loop():
+    # 100 Hz exact position under 500 Hz control, omega_q = 70.  Predicting between samples
+    # gives the single-rate loop's response; correcting against the held position ('hold')
+    # makes the disturbance estimate ring at thousands of m/s^4 (with rotor limits, that
+    # saturates the rotors and flips the craft).
+    def peak(r):
+        return float(np.max(np.abs(r.signals["estimation.d_hat_x"])))
+
+    single = simulate(sampled(duration=2.0, eso_init="measurement"))
+    predict = multirate_run("predict")
+    hold = multirate_run("hold")
+    assert predict.status is Status.OK and single.status is Status.OK
+    for axis in ("x", "y", "z", "psi"):
+        assert predict.metrics.iae[axis] == pytest.approx(single.metrics.iae[axis], rel=0.01)
+    assert peak(predict) < 2.0 * peak(single)
+    assert peak(hold) > 100.0 * peak(predict)
 
 
 # -- 2. seeds ---------------------------------------------------------------------------------
@@ -283,3 +342,37 @@ def test_true_eso_init_refused_with_rotors_or_wind():
 
 def test_ramp_time_refused_with_zoh():
     _refused("ramp_time", lambda: EsoSettings(ramp_time=0.5, discretization="zoh"))
+
+
+def test_multirate_predict_needs_sampled_execution():
+    with pytest.raises(ConfigError, match=r"multirate 'predict'.*sampled execution"):
+        experiment_config("hover", "sf-eso", eso_multirate="predict")
+
+
+def test_multirate_predict_refuses_a_bandwidth_ramp():
+    with pytest.raises(ConfigError, match=r"ramp_time.*multirate 'hold'"):
+        EsoSettings(ramp_time=0.5, multirate="predict")
+
+
+def test_batch_over_omega_q_with_predict_equals_single_runs():
+    base = sampled(duration=1.0, eso_init="measurement", eso_multirate="predict",
+                   sensors=Sensors(position_rate=RATE / 5))
+    omegas = [40.0, 70.0]
+    out = run_batch(Batch(base, vary={"estimator.omega_q": omegas}))
+    assert out.ok.all()
+    for i, omega in enumerate(omegas):
+        single = simulate(replace(base, estimator=replace(base.estimator, omega_q=omega)))
+        for axis, value in single.metrics.iae.items():
+            assert out.metrics(i).iae[axis] == pytest.approx(value, rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize(("phi", "theta", "want"), [
+    (0.0, 0.0, Status.OK), (1.5, -1.5, Status.OK), (1.6, 0.0, Status.FLIPPED),
+    (0.0, -1.6, Status.FLIPPED), (-4.0, 0.0, Status.FLIPPED)])
+def test_plant_reports_a_flip_beyond_90_degrees(phi, theta, want):
+    from quadeso.blocks import plant
+    from quadeso.status import status_of
+
+    x = plant.initial_state((0.0, 0.0, 0.0), 0.0)
+    x[plant.X.PHI], x[plant.X.THETA] = phi, theta
+    assert status_of(plant.divergence(x)) is want

@@ -10,7 +10,6 @@ not with whole records.
 
 from __future__ import annotations
 
-import math
 import os
 import threading
 from collections.abc import Callable, Mapping
@@ -393,28 +392,19 @@ def _apply_estimator(base: Scenario, values: dict[str, np.ndarray], p: np.ndarra
                      dt: np.ndarray, offset: int) -> None:
     """Gains from the varied bandwidths, and the step check of the single path."""
     eso = base.estimator
-    for name, axes, order in (("estimator.omega_q", (0, 1, 2), eso.order_q),
-                              ("estimator.omega_psi", (3,), eso.order_psi)):
+    for name, axes in (("estimator.omega_q", (0, 1, 2)), ("estimator.omega_psi", (3,))):
         if name not in values:
             continue
         omega = values[name].astype(float)
-        gains = np.array([math.comb(order, i) for i in range(1, order + 1)])
-        with np.errstate(over="ignore", invalid="ignore"):
-            beta = gains[None, :] * omega[:, None] ** np.arange(1, order + 1)[None, :]
-        if not np.isfinite(beta).all():
-            i = int(np.argmax(~np.isfinite(beta).all(axis=1)))
-            raise _fail(i + offset, name, f"= {omega[i]:g} rad/s overflows the ESO gains "
-                                          f"C(n, i) omega^i")
-        for j in axes:
-            p["beta"][:, j, :order] = beta
-        if base.sampled and eso.discretization is Discretization.ZOH:
-            h = 1.0 / base.control_rate
-            for i in range(len(omega)):
-                for j in axes:
-                    ad, bd = estimation.zoh_matrices(order, estimation.RELATIVE_DEGREE[j],
-                                                     float(omega[i]), h)
-                    p["ad"][i, j, :order, :order] = ad
-                    p["bd"][i, j, :order, :] = bd
+        every = base.measurement_every
+        for i in range(len(omega)):
+            for j in axes:
+                try:
+                    estimation.set_axis(p[i], eso, j, float(omega[i]),
+                                        every[0 if j < 3 else 1])
+                except ConfigError:
+                    raise _fail(i + offset, name, f"= {omega[i]:g} rad/s overflows the ESO "
+                                                  f"gains C(n, i) omega^i") from None
     omega = estimation.bandwidths(p)
     if base.sampled:
         if eso.discretization is Discretization.EULER:

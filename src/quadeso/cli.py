@@ -23,7 +23,7 @@ from pathlib import Path
 from quadeso.blocks.control import CONTROLLERS
 from quadeso.blocks.control.dfl import Feedback
 from quadeso.blocks.estimation import Discretization, EsoInit, EsoSettings
-from quadeso.conditions import Conditions
+from quadeso.conditions import COMPARED_BANDWIDTHS, Conditions
 from quadeso.disturbances import DISTURBANCE_PRESETS, DisturbanceEntry
 from quadeso.errors import ConfigError, Interrupted, QuadesoError
 from quadeso.experiments import DEFAULT_READING, READINGS, Experiment, experiment_config
@@ -285,6 +285,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="plant model of every run (default: paper)")
     p.add_argument("--seed", type=int, default=None, metavar="N",
                    help="seed of sensor noise and turbulence (default 0)")
+    p.add_argument("--omega-q", type=_number("positive"), nargs="+", default=None,
+                   metavar="W", help="ESO bandwidths [rad/s] to run each ESO-based controller "
+                   f"at (default: {' '.join(f'{w:g}' for w in COMPARED_BANDWIDTHS)})")
     p.add_argument("--json", action="store_true", help="print the rows as one JSON line")
 
     p = sub.add_parser("bench", help="time quadeso against solve_ivp and python-control")
@@ -392,7 +395,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     stem = f"{args.experiment}_{args.controller}"
     if args.out is not None:
         _require_figures("--out (it writes figures with the time series)")
-    out = _prepare_out(args.out, [f"{stem}.csv", f"{stem}_time.png", f"{stem}_eso.png"])
+    out = _prepare_out(args.out, [f"{stem}.csv", f"{stem}_time.png", f"{stem}_eso.png",
+                                    f"{stem}_conditions.png"])
     _compute(out, lambda: _warm_core([scenario]), keep_partial=False)
     result, code, elapsed = _compute(out, lambda: simulate(scenario, args.engine,
                                                            memory_budget=budget))
@@ -502,26 +506,56 @@ def _cmd_interpretations(args: argparse.Namespace) -> int:
 
 
 def _cmd_conditions(args: argparse.Namespace) -> int:
-    from quadeso.conditions import compare_conditions, format_comparison
+    from quadeso.conditions import (
+        OFFSET_START,
+        compare_conditions,
+        format_comparison,
+        format_startup,
+        plan_conditions,
+        startup_remedies,
+    )
     from quadeso.export import json_safe
+    from quadeso.scenario import InitialCondition
 
     overrides: dict = {}
     if args.plant is not None:
         overrides["plant_model"] = PlantModel(args.plant)
     if args.seed is not None:
         overrides["seed"] = args.seed
-    from quadeso.experiments import experiment_config
+    from quadeso.watch import ProgressBar
 
-    for cond in ("ideal", "realistic"):  # refuse bad options before anything runs
-        experiment_config("hover", "sf-eso", conditions=cond, **overrides)
-    rows, _, elapsed = _compute(None, lambda: compare_conditions(**overrides),
-                                   keep_partial=False)
+    omegas = COMPARED_BANDWIDTHS if args.omega_q is None else tuple(args.omega_q)
+    runs = plan_conditions(omega_q=omegas, **overrides)  # refuses bad options before any run
+    bar = ProgressBar(len(runs), "conditions", "run")
+    done: list[dict] = []
+
+    def advance(row: dict) -> None:
+        done.append(row)
+        bar.update_to(len(done))
+
+    def work() -> tuple[list[dict], list[dict], list[dict]]:
+        rows = compare_conditions(runs, on_row=advance)
+        starts = (startup_remedies(**overrides),
+                  startup_remedies(initial=InitialCondition(position=OFFSET_START), **overrides))
+        return rows, *starts
+
+    try:
+        (rows, paper_start, offset_start), _, elapsed = _compute(None, work,
+                                                                 keep_partial=False)
+    finally:
+        bar.close()
     if args.json:
-        print(json.dumps(json_safe({"rows": rows}), allow_nan=False))
+        print(json.dumps(json_safe({"rows": rows, "startup": {
+            "paper_start": paper_start, "offset_start": offset_start}}), allow_nan=False))
     else:
         print(format_comparison(rows))
-        print(f"{len(rows)} runs in {elapsed:.1f} s")
-    return EXIT_SIMULATION_FAILED if any(r["iae"] is None for r in rows) else 0
+        print(f"\nESO start-up remedies, SF-ESO hover, ideal conditions, from the paper's start "
+              f"(0, 0, 0):\n{format_startup(paper_start)}")
+        print(f"\n... and from {OFFSET_START}, where a start from zero is an output error:\n"
+              f"{format_startup(offset_start)}")
+        print(f"{len(rows) + 2 * len(paper_start)} runs in {elapsed:.1f} s")
+    # Failed runs are findings of the comparison, shown in its rows; the command succeeded.
+    return 0
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:

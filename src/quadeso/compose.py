@@ -86,7 +86,8 @@ def pack_params(scenario: Scenario) -> dict[str, np.ndarray]:
         "reference": reference.pack(scenario.reference, scenario.controller.reference_order,
                                     scenario.dt),
         "estimation": estimation.pack(scenario.estimator, scenario.sample_period,
-                                      scenario.controller.reads_estimates),
+                                      scenario.controller.reads_estimates,
+                                      scenario.measurement_every),
         "control": scenario.controller.pack(scenario.plant, scenario.estimator_axes()),
     }
 

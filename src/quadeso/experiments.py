@@ -7,7 +7,7 @@ from enum import StrEnum
 
 from quadeso.blocks.control import CONTROLLERS, make_controller
 from quadeso.blocks.control.dfl import Feedback
-from quadeso.blocks.estimation import EsoInit, EsoSettings
+from quadeso.blocks.estimation import EsoInit, EsoSettings, MultiRate
 from quadeso.conditions import Conditions, conditions_settings
 from quadeso.disturbances import Disturbance, DisturbanceEntry, paper_disturbance
 from quadeso.errors import ConfigError
@@ -104,8 +104,9 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
     ESO's initial state.  ``conditions`` names the flight conditions
     (:mod:`quadeso.conditions`): ``realistic`` adds rotors, sensors, wind and sampled control,
     and its choices replace the reading's.  ``overrides`` are the controller's options (see
-    :data:`quadeso.blocks.control.CONTROLLERS`), ``feedback``, ``entry``, ``eso_init``, or
-    fields of :class:`quadeso.scenario.Scenario`; they take precedence over both presets.
+    :data:`quadeso.blocks.control.CONTROLLERS`), ``feedback``, ``entry``, ``eso_init``,
+    ``eso_multirate`` (:class:`quadeso.blocks.estimation.MultiRate`), or fields of
+    :class:`quadeso.scenario.Scenario`; they take precedence over both presets.
     """
     try:
         experiment = Experiment(experiment)
@@ -122,6 +123,9 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
     settings = {**base, **overrides}
     entry = check_enum("entry", settings.pop("entry"), DisturbanceEntry)
     eso_init = check_enum("eso_init", settings.pop("eso_init"), EsoInit)
+    multirate = settings.pop("eso_multirate", None)
+    if multirate is not None:
+        multirate = check_enum("eso_multirate", multirate, MultiRate)
     options = {k: settings.pop(k) for k in list(settings) if k in preset.options}
     unknown = sorted(set(settings) - set(SCENARIO_FIELDS))
     if unknown:
@@ -139,6 +143,8 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
                               f"{show(estimator)}")
     if estimator is not None:
         estimator = replace(estimator, init=eso_init)
+        if multirate is not None:
+            estimator = replace(estimator, multirate=multirate)
     settings.setdefault("reference", hover_reference() if experiment is Experiment.HOVER
                         else circle_reference())
     disturbance = settings.pop("disturbance", None)

@@ -255,6 +255,83 @@ def disturbance_estimate(result: SimulationResult, title: str,
     return fig
 
 
+MEASUREMENT_WINDOW_S = 0.1
+"""Length of the window in which :func:`flight_conditions` shows measured against true position."""
+
+
+def _conditions_panels(result: SimulationResult) -> list[str]:
+    sc = result.scenario
+    panels = ["rotors"] if sc.rotors is not None else []
+    panels += ["wind", "drag"] if sc.wind is not None else []
+    return panels + (["measured"] if sc.sensors is not None else [])
+
+
+def flight_conditions(result: SimulationResult, title: str,
+                      window_start: float | None = None) -> plt.Figure | None:
+    """What the realistic blocks did in one run; None when the run had none of them.
+
+    Panels, each when its block is present: rotor speeds against their limits (and the time
+    each rotor spent saturated), the wind at the craft, the drag force it gives, and the
+    measured against the true x position over :data:`MEASUREMENT_WINDOW_S` from
+    ``window_start`` [s] (default: where the craft moves fastest in x, so the sample-and-hold
+    and the noise are both visible).
+    """
+    panels = _conditions_panels(result)
+    if not panels:
+        return None
+    sc, s, t = result.scenario, result.signals, result.t
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8.5, 2.3 * len(panels) + 1.0),
+                             layout="constrained", squeeze=False)
+    for ax, panel in zip(axes[:, 0], panels, strict=True):
+        if panel == "rotors":
+            for i in range(1, 5):
+                sat = float(s[f"actuation.sat_{i}"][-1])
+                ax.plot(t, s[f"actuation.omega_{i}"], lw=0.8,
+                        label=f"rotor {i} (saturated {sat:.2f} s)")
+            for bound, name in ((sc.rotors.speed_min, "min"), (sc.rotors.speed_max, "max")):
+                ax.axhline(bound, color="k", ls="--", lw=0.9)
+                ax.annotate(f"{name} {bound:g} rad/s", (t[0], bound), fontsize=8,
+                            ha="left", va="bottom", color="0.25")
+            ax.set_ylim(0.0, 1.35 * sc.rotors.speed_max)  # room for the legend above the limit
+            ax.set_ylabel("rotor speed [rad/s]")
+            ax.set_title("rotor speeds against their limits", loc="left", fontsize=9)
+        elif panel == "wind":
+            for a in "xyz":
+                ax.plot(t, s[f"disturbance.wind_{a}"], lw=0.8, label=f"wind {a}")
+            ax.set_ylabel("wind [m/s]")
+            ax.set_title("wind velocity at the craft (steady + turbulence), earth frame",
+                         loc="left", fontsize=9)
+        elif panel == "drag":
+            for a in "xyz":
+                ax.plot(t, s[f"disturbance.force_{a}"], lw=0.8, label=f"force {a}")
+            ax.set_ylabel("drag force [N]")
+            ax.set_title("aerodynamic drag on the air-relative velocity, earth frame",
+                         loc="left", fontsize=9)
+        else:
+            true, meas = s["plant.x"], s["sensing.y_x"]
+            if window_start is None:
+                speed = np.abs(np.gradient(true, t)) if len(t) > 1 else np.zeros(1)
+                window_start = max(0.0, float(t[int(np.argmax(speed))]) - 0.5
+                                   * MEASUREMENT_WINDOW_S)
+            keep = (t >= window_start) & (t <= window_start + MEASUREMENT_WINDOW_S)
+            ax.plot(t[keep], true[keep], color="k", lw=1.2, label="true x")
+            ax.step(t[keep], meas[keep], where="post", color="tab:orange", lw=1.0,
+                    label="measured x (held between samples)")
+            err = (meas - true)[:-1]
+            ax.set_ylabel("x [m]")
+            ax.set_title(f"measured and true position, t = {window_start:.2f}-"
+                         f"{window_start + MEASUREMENT_WINDOW_S:.2f} s (measured - true over "
+                         f"the run: std {1e3 * float(np.std(err)):.2f} mm, incl. the hold)",
+                         loc="left", fontsize=9)
+            ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right", ncols=2, framealpha=0.85)
+    if panels[-1] != "measured":
+        axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(title)
+    return fig
+
+
 def save(fig: plt.Figure, path: Path) -> Path:
     """Save a figure as PNG and close it, also when saving fails.
 
@@ -355,7 +432,8 @@ def single_run_figures(result: SimulationResult, out: Path, stem: str,
     Returns
     -------
     list of Path
-        The figures written: ``{stem}_time.png`` and, with an ESO, ``{stem}_eso.png``.
+        The figures written: ``{stem}_time.png``, with an ESO ``{stem}_eso.png``, and with
+        rotors, sensors or wind ``{stem}_conditions.png`` (:func:`flight_conditions`).
     """
     if len(result.t) < MIN_PLOT_SAMPLES:
         return []
@@ -370,4 +448,7 @@ def single_run_figures(result: SimulationResult, out: Path, stem: str,
         paths.append(save(disturbance_estimate(
             result, run_title(result, "lumped disturbance and its ESO estimate", experiment)),
             out / f"{stem}_eso.png"))
+    fig = flight_conditions(result, run_title(result, "rotors, wind and sensors", experiment))
+    if fig is not None:
+        paths.append(save(fig, out / f"{stem}_conditions.png"))
     return paths

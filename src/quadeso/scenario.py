@@ -19,7 +19,7 @@ import numpy as np
 from quadeso.actuators import Rotors, check_feasible_hover
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.control.dfl import FeedbackLinearization
-from quadeso.blocks.estimation import Discretization, EsoInit, EsoSettings, check_step
+from quadeso.blocks.estimation import EsoInit, EsoSettings, MultiRate, check_step
 from quadeso.disturbances import Disturbance, paper_disturbance
 from quadeso.errors import ConfigError
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
@@ -258,6 +258,17 @@ class Scenario:
         return 1.0 / self.control_rate if self.sampled else None
 
     @property
+    def measurement_every(self) -> tuple[int, int]:
+        """Control samples per new measurement of position and of attitude.
+
+        (1, 1) unless sensors are slower than the control rate.
+        """
+        if self.sensors is None:
+            return (1, 1)
+        every = self.sensors.samples_per_update(self.control_rate)
+        return (every[0], every[1])
+
+    @property
     def steps_per_sample(self) -> int:
         """Plant steps per control period (1 in continuous execution)."""
         return round(self.sample_period / self.dt) if self.sampled else 1
@@ -314,12 +325,7 @@ class Scenario:
             if not self.sampled:
                 raise ConfigError("sensors sample the plant at the control rate: they need "
                                   "sampled execution (give a control_rate)")
-            every = self.sensors.samples_per_update(self.control_rate)
-            if (max(every[:2]) > 1 and self.estimator is not None
-                    and self.estimator.discretization is not Discretization.EULER):
-                raise ConfigError("sensors slower than the control rate need the ESO's 'euler' "
-                                  "discretization, which corrects only at samples with a new "
-                                  "measurement (the ZOH matrices assume one at every sample)")
+            self.sensors.samples_per_update(self.control_rate)
         if self.rotors is not None:
             mass = self.plant.mass + (self.payload.mass if self.payload else 0.0)
             check_feasible_hover(self.rotors, mass, self.plant.gravity)
@@ -328,6 +334,10 @@ class Scenario:
                               "paper's model, exact only under ideal conditions (paper plant, "
                               "ideal actuation and sensing, no wind or payload); use ESO init "
                               "'zero' or 'measurement'")
+        if (self.estimator is not None and self.estimator.multirate is MultiRate.PREDICT
+                and not self.sampled):
+            raise ConfigError("ESO multirate 'predict' corrects at the samples that bring a new "
+                              "measurement: it needs sampled execution (give a control_rate)")
         if self.controller.needs_estimator and self.estimator is None:
             raise ConfigError(f"controller {self.controller.label} reads an ESO (it compensates "
                               f"the disturbance or feeds back estimates); give an estimator")

@@ -10,6 +10,7 @@ SINGULAR_ROLL = 2
 DIVERGED = 3
 NONFINITE = 4
 INTERRUPTED = 5
+FLIPPED = 6
 NOT_RUN = -1
 """Code a batch reports for a scenario that an interruption left undone."""
 
@@ -28,6 +29,7 @@ class Status(StrEnum):
     DIVERGED = "diverged"
     NONFINITE = "non-finite"
     INTERRUPTED = "interrupted"
+    FLIPPED = "flipped"
 
     @property
     def ok(self) -> bool:
@@ -42,17 +44,23 @@ _STATUS_OF_CODE = {
     DIVERGED: Status.DIVERGED,
     NONFINITE: Status.NONFINITE,
     INTERRUPTED: Status.INTERRUPTED,
+    FLIPPED: Status.FLIPPED,
 }
 
 _REASON = {
-    Status.SINGULAR_THRUST: ("the decoupling matrix Delta is singular: thrust zeta is "
-                             "(numerically) zero, so the inner loop (10) cannot be inverted"),
+    Status.SINGULAR_THRUST: ("the decoupling matrix Delta is singular: thrust zeta reached "
+                             "zero (or stepped through it), so the inner loop (10) cannot be "
+                             "inverted"),
     Status.SINGULAR_ROLL: ("the decoupling matrix Delta is singular: roll phi reached +-pi/2 "
+                           "or stepped through it, the craft is flipping over "
                            "(det Delta = zeta^2 cos(phi) / (m^3 Ix Iy Iz))"),
     Status.DIVERGED: (f"the closed loop diverged: a position exceeded {POSITION_LIMIT:g} m or "
                       f"an attitude rate {RATE_LIMIT:g} rad/s"),
     Status.NONFINITE: "the closed loop diverged: the state became inf or NaN",
     Status.INTERRUPTED: "interrupted (Ctrl-C); the result covers the time before",
+    Status.FLIPPED: ("the craft flipped over: roll or pitch passed +-90 degrees, where the "
+                     "thrust no longer holds it up (and at roll +-90 degrees feedback "
+                     "linearization is singular)"),
 }
 
 

@@ -13,10 +13,19 @@ Execution:
 * sampled at period h: ``advance`` applies either the exact zero-order-hold discretization of
   (17) (y and v held over the sample; ``zoh``) or forward Euler (``euler``, as flight code
   does; stable for omega h < 2).
+
+When an output is measured more slowly than the control rate (a 100 Hz motion-capture
+position under 500 Hz control), :class:`MultiRate` says how the observer uses it: ``hold``
+corrects at every control sample against the latest measurement (held in between), as a
+single-rate observer fed a zero-order-held signal does; ``predict`` predicts with the model
+(y^(r) = v + d_hat) at every control sample and corrects only when a measurement arrives, with
+gains placed so that the error map over one measurement period has every eigenvalue at
+exp(-omega H) (H: the measurement period), the discrete image of the continuous design.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -53,6 +62,16 @@ class EsoInit(StrEnum):
     """y_hat from the first measurement of the outputs, every other estimate zero: what a
     real system can do, and it removes the peaking that the output error of a start from zero
     drives (the disturbance estimate of a start from zero peaks at hundreds of m/s^4)."""
+
+
+class MultiRate(StrEnum):
+    """How the sampled ESO uses an output measured more slowly than the control rate."""
+
+    HOLD = "hold"
+    """Correct at every control sample against the latest measurement (held in between)."""
+    PREDICT = "predict"
+    """Predict at every control sample, correct when a new measurement arrives, with gains
+    that put the error map over one measurement period at exp(-omega H)."""
 
 
 class Discretization(StrEnum):
@@ -101,6 +120,11 @@ class EsoSettings:
         Start-up remedy: the disturbance estimate of the translational axes that the
         controller reads is limited to +-d_limit [m/s^4] (the observer's state is not);
         None: no limit.
+    multirate : MultiRate
+        Sampled execution with outputs measured below the control rate only (see the
+        module): ``hold`` (default) or ``predict``.  ``predict`` is a discrete design of its
+        own: with a measurement at every control sample it differs from ``hold`` (the
+        forward-Euler or ZOH image of (17)) by its gains.  Not with ``ramp_time``.
     """
 
     omega_q: float = 70.0
@@ -112,6 +136,7 @@ class EsoSettings:
     ramp_time: float = 0.0
     ramp_start: float = 0.1
     d_limit: float | None = None
+    multirate: MultiRate = MultiRate.HOLD
 
     def __post_init__(self) -> None:
         # Numbers are stored as Python floats and ints (numpy scalars are welcome).
@@ -126,7 +151,8 @@ class EsoSettings:
                 raise ConfigError(f"ESO {name} must be between {r + 1} (relative degree + 1) "
                                   f"and {MAX_ORDER}, got {order}")
             object.__setattr__(self, name, order)
-        for name, enum in (("init", EsoInit), ("discretization", Discretization)):
+        for name, enum in (("init", EsoInit), ("discretization", Discretization),
+                           ("multirate", MultiRate)):
             object.__setattr__(self, name, check_enum(f"ESO {name}", getattr(self, name), enum))
         object.__setattr__(self, "ramp_time", check_nonnegative("ESO ramp_time",
                                                                 self.ramp_time, unit="s"))
@@ -141,6 +167,10 @@ class EsoSettings:
         if self.ramp_time > 0 and self.discretization is Discretization.ZOH:
             raise ConfigError("ESO ramp_time changes the gains over time, which the fixed ZOH "
                               "matrices cannot follow; use discretization 'euler'")
+        if self.ramp_time > 0 and self.multirate is MultiRate.PREDICT:
+            raise ConfigError("ESO ramp_time changes the gains over time, which the gains "
+                              "placed for multirate 'predict' cannot follow; use multirate "
+                              "'hold'")
         for name, order, omega in (("omega_q", self.order_q, self.omega_q),
                                    ("omega_psi", self.order_psi, self.omega_psi)):
             if omega is None:
@@ -170,9 +200,12 @@ PARAMS_DTYPE = np.dtype([
     ("ramp_time", "f8"),                            # [s] (0: constant gains)
     ("ramp_start", "f8"),                           # bandwidth fraction at t = 0
     ("d_limit", "f8", (N_AXES,)),                   # |d_hat| read by the controller (inf: none)
+    ("predict", "i8"),                              # 1: multirate predict (sampled)
+    ("gain", "f8", (N_AXES, MAX_ORDER)),            # correction at a new measurement (predict)
 ])
 
-WORK_DTYPE = np.dtype([("next", "f8", (MAX_ORDER,)), ("deriv", "f8", (N_STATE,))])
+WORK_DTYPE = np.dtype([("next", "f8", (MAX_ORDER,)), ("deriv", "f8", (N_STATE,)),
+                       ("weight", "f8", (N_AXES,))])
 
 
 def continuous_matrices(order: int, r: int, omega: float) -> tuple[np.ndarray, np.ndarray]:
@@ -185,11 +218,19 @@ def continuous_matrices(order: int, r: int, omega: float) -> tuple[np.ndarray, n
     return a, b
 
 
-def zoh_matrices(order: int, r: int, omega: float, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold (Ad, Bd) of one axis at sample period ``h`` [s]."""
+def zoh_matrices(order: int, r: int, omega: float, h: float,
+                 correct: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold (Ad, Bd) of one axis at sample period ``h`` [s].
+
+    ``correct`` False gives the prediction alone (the observer without its correction: the
+    integrator chain driven by v; the y column of Bd is then zero).
+    """
     from scipy.linalg import expm
 
     a, b = continuous_matrices(order, r, omega)
+    if not correct:
+        a = np.diag(np.ones(order - 1), 1)
+        b[:, 0] = 0.0
     block = np.zeros((order + 2, order + 2))
     block[:order, :order] = a * h
     block[:order, order:] = b * h
@@ -197,13 +238,55 @@ def zoh_matrices(order: int, r: int, omega: float, h: float) -> tuple[np.ndarray
     return phi[:order, :order], phi[:order, order:]
 
 
+def prediction_matrix(order: int, h: float, method: Discretization) -> np.ndarray:
+    """Transition of the prediction over one control sample ``h`` [s] (the chain, no correction)."""
+    shift = np.diag(np.ones(order - 1), 1)
+    if method is Discretization.EULER:
+        return np.eye(order) + h * shift
+    return zoh_matrices(order, 1, 1.0, h, correct=False)[0]
+
+
+def multirate_gains(order: int, omega: float, h: float, every: int,
+                    method: Discretization) -> np.ndarray:
+    """Correction gains L (order,) of multirate 'predict' for one axis.
+
+    The observer corrects x_hat += L (y - y_hat) at a new measurement, then predicts over
+    ``every`` control samples of ``h`` [s] (transition Phi each); the estimation error over one
+    measurement period H = every h maps by Phi^every (I - L C).  L places all of that map's
+    eigenvalues at exp(-omega H) (Ackermann's formula, python-control ``acker``), computed in
+    the states scaled by H^i so the observability matrix is well conditioned.
+    """
+    import control  # imported here: it takes about 1 s, and only this design needs it
+
+    period = every * h
+    scale = period ** np.arange(order)  # z_i = x_i H^i
+    phi = prediction_matrix(order, h, method)
+    phi_m = np.linalg.matrix_power(phi, every)
+    phi_s = phi_m * scale[:, None] / scale[None, :]
+    c = np.zeros((1, order))
+    c[0, 0] = 1.0
+    pole = math.exp(-omega * period)
+    m = np.asarray(control.acker(phi_s.T, c.T, [pole] * order)).ravel()  # eig(Phi - M C)
+    return np.linalg.solve(phi_s, m) / scale
+
+
+def error_map(order: int, gain: np.ndarray, h: float, every: int,
+              method: Discretization) -> np.ndarray:
+    """Map of the multirate 'predict' estimation error over one measurement period."""
+    phi_m = np.linalg.matrix_power(prediction_matrix(order, h, method), every)
+    c = np.zeros((1, order))
+    c[0, 0] = 1.0
+    return phi_m @ (np.eye(order) - np.asarray(gain).reshape(-1, 1) @ c)
+
+
 def pack(settings: EsoSettings | None, sample_period: float | None = None,
-         estimates: bool = True) -> np.ndarray:
+         estimates: bool = True, every: tuple[int, int] = (1, 1)) -> np.ndarray:
     """The 0-d parameter record; ``settings`` None is the block with no axis.
 
     ``sample_period`` [s] is given in sampled execution; the ZOH matrices are made for it.
     ``estimates``: whether the controller reads the estimates of the outputs' derivatives
-    (otherwise only d_hat is written).
+    (otherwise only d_hat is written).  ``every``: control samples per new measurement of
+    position and of attitude (multirate 'predict' places its gains for that period).
     """
     rec = np.zeros((), dtype=PARAMS_DTYPE)
     rec["estimates"] = int(estimates)
@@ -219,17 +302,35 @@ def pack(settings: EsoSettings | None, sample_period: float | None = None,
     rec["method"] = (METHOD_ZOH if settings.discretization is Discretization.ZOH
                      else METHOD_EULER)
     rec["h"] = 0.0 if sample_period is None else sample_period
+    rec["predict"] = int(sample_period is not None and settings.multirate is MultiRate.PREDICT)
     for j in range(N_AXES):
         order, omega = settings.axis(j)
-        if not order:
-            continue
-        rec["order"][j] = order
-        rec["beta"][j, :order] = eso_gains(order, omega)
-        if sample_period is not None and rec["method"] == METHOD_ZOH:
-            ad, bd = zoh_matrices(order, RELATIVE_DEGREE[j], omega, sample_period)
-            rec["ad"][j, :order, :order] = ad
-            rec["bd"][j, :order, :] = bd
+        if order:
+            set_axis(rec, settings, j, omega, every[0 if j < 3 else 1])
     return rec
+
+
+def set_axis(rec: np.ndarray, settings: EsoSettings, j: int, omega: float,
+             every: int = 1) -> None:
+    """Write the gains (and sampled matrices) of axis ``j`` at bandwidth ``omega`` into ``rec``.
+
+    ``rec``: a packed record of :func:`pack` with its method, sample period and multirate
+    flag set; ``every``: control samples per new measurement of this axis.
+    """
+    order = settings.axis(j)[0]
+    rec["order"][j] = order
+    rec["beta"][j, :order] = eso_gains(order, omega)
+    h = float(rec["h"])
+    if not h:
+        return
+    predict = bool(rec["predict"])
+    if predict:
+        rec["gain"][j, :order] = multirate_gains(order, omega, h, every,
+                                                 settings.discretization)
+    if rec["method"] == METHOD_ZOH:
+        ad, bd = zoh_matrices(order, RELATIVE_DEGREE[j], omega, h, correct=not predict)
+        rec["ad"][j, :order, :order] = ad
+        rec["bd"][j, :order, :] = bd
 
 
 def bandwidths(p: np.ndarray) -> np.ndarray:
@@ -290,8 +391,7 @@ def derivative(t: float, xe: np.ndarray, y: np.ndarray, v: np.ndarray, fresh: np
     """Write d(x_hat)/dt of (17) at time ``t`` into ``dxe``.
 
     ``y`` (4,) are the measured outputs, ``v`` (4,) the inputs; the correction of each axis is
-    weighted by ``fresh`` (4,) (1.0 for outputs measured anew at every evaluation, see the
-    sensing blocks).
+    weighted by ``fresh`` (4,) (1.0: corrected, 0.0: prediction alone).
     """
     order = p["order"]
     beta = p["beta"]
@@ -321,13 +421,24 @@ def advance(t: float, xe: np.ndarray, y: np.ndarray, v: np.ndarray, fresh: np.nd
             w) -> None:
     """Advance ``xe`` from ``t`` over one sample period with y and v held.
 
-    ZOH or Euler, see the module; Euler weights the correction by ``fresh`` (ZOH assumes a
-    new measurement at every sample).
+    ZOH or Euler, see the module.  ``fresh`` (4,) is 1.0 for an output measured anew at this
+    sample, 0.0 for one held from an earlier sample: multirate 'hold' ignores it, 'predict'
+    corrects only where it is 1.0 and then predicts.
     """
     order = p["order"]
+    weight = w["weight"]
+    predict = p["predict"]
+    for j in range(N_AXES):
+        weight[j] = 0.0 if predict else 1.0
+        n = order[j]
+        if predict and n > 0 and fresh[j] > 0.0:
+            base = j * MAX_ORDER
+            innov = y[j] - xe[base]
+            for i in range(n):
+                xe[base + i] += p["gain"][j, i] * innov
     if p["method"] == METHOD_EULER:
         deriv = w["deriv"]
-        derivative(t, xe, y, v, fresh, p, deriv)
+        derivative(t, xe, y, v, weight, p, deriv)
         h = p["h"]
         for i in range(N_STATE):
             xe[i] += h * deriv[i]
@@ -377,4 +488,4 @@ def observer_step_error(dt: float, omega: float, name: str) -> str:
             f"(all poles at -omega) beyond omega*dt = {limit:.4f}; use dt < {limit / omega:.4g} s")
 
 
-__all__ = ["Discretization", "EsoInit", "EsoSettings"]
+__all__ = ["Discretization", "EsoInit", "EsoSettings", "MultiRate"]

@@ -22,7 +22,7 @@ import numpy as np
 from quadeso._jit import jit_inline
 from quadeso.params import QuadrotorParams
 from quadeso.signal_names import SignalInfo
-from quadeso.status import DIVERGED, OK, POSITION_LIMIT, RATE_LIMIT
+from quadeso.status import DIVERGED, FLIPPED, OK, POSITION_LIMIT, RATE_LIMIT
 
 KIND = "plant"
 NAME = "paper"
@@ -181,11 +181,17 @@ def outputs(x: np.ndarray, y: np.ndarray) -> None:
 
 @jit_inline
 def divergence(x: np.ndarray) -> int:
-    """DIVERGED when a position or an attitude rate is beyond its limit, else OK."""
+    """Status of the plant state ``x`` at a time step: OK, DIVERGED or FLIPPED.
+
+    DIVERGED when a position or an attitude rate is beyond its limit; FLIPPED when roll or
+    pitch is beyond +-90 degrees (cos < 0): the loop starts level, so it has turned over.
+    """
     for i in (X.X, X.Y, X.Z):
         if abs(x[i]) > POSITION_LIMIT:
             return DIVERGED
     for i in (X.DPHI, X.DTHETA, X.DPSI):
         if abs(x[i]) > RATE_LIMIT:
             return DIVERGED
+    if math.cos(x[X.PHI]) < 0.0 or math.cos(x[X.THETA]) < 0.0:
+        return FLIPPED
     return OK

@@ -169,9 +169,10 @@ def derivative(t: float, x: np.ndarray, att: np.ndarray, u: np.ndarray, force: n
 
 @jit_inline
 def divergence(x: np.ndarray) -> int:
-    """DIVERGED when the paper plant's limits are exceeded or at gimbal lock, else OK.
+    """Status at a time step: that of the paper plant, or DIVERGED at gimbal lock, else OK.
 
-    Besides the position and Euler-rate limits of :func:`quadeso.blocks.plant.divergence`,
+    Besides the position and Euler-rate limits and the flip of
+    :func:`quadeso.blocks.plant.divergence`,
     a run is declared diverged when |cos theta| < :data:`GIMBAL_LOCK_COS`: there W(eta) is
     singular and the Euler-angle kinematics of :func:`derivative` break down (gimbal lock).
     The status code is :data:`quadeso.status.DIVERGED`.

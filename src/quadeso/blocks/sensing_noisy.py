@@ -75,18 +75,16 @@ def measure(t: float, x: np.ndarray, att: np.ndarray, force: np.ndarray,
     """Write the measurement of this control sample.
 
     Plant state ``xm`` (12,), its attitude ``att_m`` (sin, cos of the measured angles), the
-    oracle (8,), and ``fresh`` (4,): for the
-    outputs x, y, z (position) and psi (attitude), the number of control samples per update
-    at a sample that brings a new value, 0 at a sample that holds the last one.  An observer
-    that weights its correction by it corrects as often as there is news, with the same
-    average gain, rather than pulling towards a held value.
+    oracle (8,), and ``fresh`` (4,): for the outputs x, y, z (position) and psi (attitude),
+    1.0 at a sample that brings a new value, 0.0 at one that holds the last value (see the
+    estimation block's multirate option).
     """
     k = w["count"]
     every = p["every"]
     pos, vel, ang, rates = w["position"], w["velocity"], w["angles"], w["rates"]
     for j in range(3):
-        fresh[j] = float(every[0]) if k % every[0] == 0 else 0.0
-    fresh[3] = float(every[1]) if k % every[1] == 0 else 0.0
+        fresh[j] = 1.0 if k % every[0] == 0 else 0.0
+    fresh[3] = 1.0 if k % every[1] == 0 else 0.0
     if k % every[0] == 0:
         sigma = p["position_noise"]
         for i in range(3):
