@@ -338,3 +338,13 @@ def test_a_killed_study_command_resumes_to_the_same_dataset(sig, code, tmp_path,
     assert f"({120 - len(kept)} run in" in capsys.readouterr().out
     assert main(["study", str(path), "--out", str(tmp_path / "whole")]) == 0
     assert rows(read_study(out)) == rows(read_study(tmp_path / "whole"))
+
+
+def test_the_shipped_study_file_loads():
+    root = Path(__file__).resolve().parents[1]
+    st = load_study(root / "studies" / "omega_q_vs_noise.toml")
+    assert st.shape == (12, 6, 4) and len(st) == 288
+    assert st.keys == ("estimator.omega_q", "sensors.position_noise", "seed")
+    assert st.base == quadeso.load_scenario(root / "scenarios" / "hover_sf-eso_realistic.toml")
+    omega = [st.point(i)["estimator.omega_q"] for i in range(0, 288, 24)]
+    assert omega[0] == 5.0 and omega[-1] == 200.0 and omega == sorted(omega)

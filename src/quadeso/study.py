@@ -75,6 +75,9 @@ from quadeso.validation import MAX_INT, show
 DEFAULT_CHUNK = 1024
 """Scenarios per chunk when the study file gives none."""
 
+PROGRESS_EVERY = 256
+"""Scenarios of a batch between two updates of the progress bar (the batch's own chunks)."""
+
 MAX_SCENARIOS = 10**9
 """Most scenarios one study may hold."""
 
@@ -593,7 +596,8 @@ def _run_group(study: Study, group: _Group, rows: _Rows, offset: int,
         _run_singly(study, group.indices, rows, offset, progress)
         return
     try:
-        res = run_batch(group.batch, progress=lambda done, _: progress(done))
+        res = run_batch(group.batch, chunk=PROGRESS_EVERY,
+                        progress=lambda done, _: progress(done))
     except ConfigError as err:
         raise study.batch_error(err, group.indices) from None
     label = group.batch.base.label
