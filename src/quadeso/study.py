@@ -75,9 +75,6 @@ from quadeso.validation import MAX_INT, show
 DEFAULT_CHUNK = 1024
 """Scenarios per chunk when the study file gives none."""
 
-PROGRESS_EVERY = 256
-"""Scenarios of a batch between two updates of the progress bar (the batch's own chunks)."""
-
 MAX_SCENARIOS = 10**9
 """Most scenarios one study may hold."""
 
@@ -576,10 +573,17 @@ def plan_chunk(study: Study, k: int) -> list[_Group]:
     return list(groups.values())
 
 
-def check_chunk(study: Study, k: int) -> None:
-    """Check every scenario of chunk ``k`` as running it would, without running it."""
+def check_chunk(study: Study, k: int, pack: bool = False) -> None:
+    """Check the scenarios of chunk ``k`` without running them.
+
+    Every scenario that differs from the others in a field a batch cannot vary is built and
+    checked as a scenario file; the values a batch varies get the batch's checks of single
+    values.  With ``pack``, every batch is also packed, which adds the checks that need the
+    packed records (e.g. the RK4 step against varied ESO bandwidths and gains); running a
+    chunk always makes them before it runs.
+    """
     for group in plan_chunk(study, k):
-        if group.batch is not None:
+        if pack and group.batch is not None:
             try:
                 group.batch.chunk(0, len(group.batch))
             except ConfigError as err:
@@ -596,7 +600,7 @@ def _run_group(study: Study, group: _Group, rows: _Rows, offset: int,
         _run_singly(study, group.indices, rows, offset, progress)
         return
     try:
-        res = run_batch(group.batch, chunk=PROGRESS_EVERY,
+        res = run_batch(group.batch, chunk=len(group.batch),
                         progress=lambda done, _: progress(done))
     except ConfigError as err:
         raise study.batch_error(err, group.indices) from None
@@ -739,17 +743,21 @@ def chunk_path(folder: str | Path, k: int) -> Path:
 
 
 def run_study(study: Study, folder: str | Path, *, resume: bool = False,
-              progress: bool | None = None,
+              progress: bool | None = None, check_all: bool = False,
               on_chunk: Callable[[int, int], None] | None = None) -> StudyRun:
     """Run ``study`` chunk by chunk into the Parquet dataset ``folder``.
 
-    Each chunk is written as soon as it finishes (atomically: a temporary file renamed onto
-    ``part-NNNNNN.parquet``).  A folder that already holds a dataset is refused unless
-    ``resume``, which checks that it holds the same study (the chunk size is the folder's)
-    and runs only the chunks that are missing; the dataset is then the same as that of an
-    uninterrupted run.  ``progress``: a bar of scenarios done, rate, time left and failures
-    (None: when stderr is a terminal).  ``on_chunk(k, written)`` is called after chunk ``k``
-    is written (``written`` chunks so far).
+    Before anything runs, every chunk is checked (:func:`check_chunk`; with ``check_all``
+    also packed, which adds the checks of varied step sizes, bandwidths and gains at the cost
+    of packing every scenario twice; without it those run as each chunk is packed, and a
+    refusal there stops the study with the chunks before it kept).  Each chunk is written as
+    soon as it finishes (atomically: a temporary file renamed onto ``part-NNNNNN.parquet``).
+    A folder that already holds a dataset is refused unless ``resume``, which checks that it
+    holds the same study (the chunk size is the folder's) and runs only the chunks that are
+    missing; the dataset is then the same as that of an uninterrupted run.  ``progress``: a
+    bar of scenarios done, rate, time left and failures (None: when stderr is a terminal).
+    ``on_chunk(k, written)`` is called after chunk ``k`` is written (``written`` chunks so
+    far).
 
     Ctrl-C stops within a moment and raises :class:`quadeso.errors.Interrupted` whose
     ``partial`` is the :class:`StudyRun` of the chunks kept; the chunk that was running is
@@ -771,8 +779,8 @@ def run_study(study: Study, folder: str | Path, *, resume: bool = False,
     todo = [k for k in range(study.n_chunks) if k not in kept]
     check = ProgressBar(len(todo), "checking the study", "chunk", progress)
     try:
-        for n, k in enumerate(todo):  # every check before any run
-            check_chunk(study, k)
+        for n, k in enumerate(todo):  # the checks that need no packing, before any run
+            check_chunk(study, k, pack=check_all)
             check.update_to(n + 1)
     finally:
         check.close()
