@@ -376,3 +376,22 @@ def test_plant_reports_a_flip_beyond_90_degrees(phi, theta, want):
     x = plant.initial_state((0.0, 0.0, 0.0), 0.0)
     x[plant.X.PHI], x[plant.X.THETA] = phi, theta
     assert status_of(plant.divergence(x)) is want
+
+
+def test_conditions_plan_runs_each_eso_controller_at_each_bandwidth():
+    from quadeso.conditions import format_comparison, plan_conditions
+
+    runs = plan_conditions(omega_q=(70.0, 20.0))
+    # ideal: SF has no ESO (true feedback), realistic: SF reads the ESO's estimates.
+    per = {("ideal", "sf"): 1, ("ideal", "sf-eso"): 2, ("ideal", "pid"): 1,
+           ("realistic", "sf"): 2, ("realistic", "sf-eso"): 2, ("realistic", "pid"): 1}
+    assert len(runs) == 2 * sum(per.values())
+    for labels, sc in runs:
+        if labels["omega_q"] is None:
+            assert sc.estimator is None
+        else:
+            assert sc.estimator.omega_q == labels["omega_q"]
+        assert (sc.sensors is not None) == (labels["conditions"] == "realistic")
+    row = {**runs[0][0], "status": "flipped", "t_stop": 1.25, "iae": None, "saturated_s": None,
+           "message": ""}
+    assert "flipped at t = 1.25 s" in format_comparison([row])

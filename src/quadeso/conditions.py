@@ -192,7 +192,7 @@ def startup_remedies(experiment: str = "hover", **overrides) -> list[dict]:
     Ideal conditions, paper reading; ``overrides`` go to
     :func:`quadeso.experiments.experiment_config`.  Each row has the remedy, the largest
     |d_hat| of the translational axes [m/s^4] over the first second, the time it occurs [s],
-    the status and the IAE per axis (None for a run that failed).
+    the status, the time it stopped [s] and the IAE per axis (None for a run that failed).
     """
     from dataclasses import replace
 
@@ -211,7 +211,8 @@ def startup_remedies(experiment: str = "hover", **overrides) -> list[dict]:
         d = np.abs(r.signals.columns([f"estimation.d_hat_{a}" for a in "xyz"])[early])
         k = int(np.argmax(d.max(axis=1)))
         rows.append({"remedy": name, "peak": float(d.max()), "peak_time": float(r.t[early][k]),
-                     "status": r.status.value, "iae": dict(r.metrics.iae) if r.ok else None})
+                     "status": r.status.value, "t_stop": r.t_stop,
+                     "iae": dict(r.metrics.iae) if r.ok else None})
     return rows
 
 
@@ -220,7 +221,7 @@ def format_startup(rows: list[dict]) -> str:
     lines = ["| ESO start-up | peak \\|d_hat\\| in the first second [m/s^4] | at t [s] | IAE x | "
              "IAE y | IAE z |", "|---|---|---|---|---|---|"]
     for row in rows:
-        cells = (["failed", "", ""] if row["iae"] is None
+        cells = ([f"{row['status']} at t = {row['t_stop']:.2f} s", "", ""] if row["iae"] is None
                  else [f"{row['iae'][a]:.4f}" for a in "xyz"])
         lines.append(f"| {row['remedy']} | {row['peak']:.4g} | {row['peak_time']:.3f} | "
                      + " | ".join(cells) + " |")
