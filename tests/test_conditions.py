@@ -395,3 +395,26 @@ def test_conditions_plan_runs_each_eso_controller_at_each_bandwidth():
     row = {**runs[0][0], "status": "flipped", "t_stop": 1.25, "iae": None, "saturated_s": None,
            "message": ""}
     assert "flipped at t = 1.25 s" in format_comparison([row])
+
+
+def test_com_offset_torque_and_its_offset_removed_by_the_eso():
+    from quadeso.disturbances import com_offset_disturbance
+
+    m, g, iy = PAPER_QUADROTOR.mass, PAPER_QUADROTOR.gravity, PAPER_QUADROTOR.iyy
+    dist = com_offset_disturbance((0.01, 0.0, 0.0), m, g)
+    tau = 0.01 * m * g
+    assert dist.ttheta.offset == pytest.approx(tau, rel=1e-15)
+    assert dist.tphi.offset == 0.0 and dist.tpsi.offset == 0.0
+    # A constant pitch torque tau is a constant lumped disturbance g tau / Iy on the
+    # horizontal fourth derivative: SF (true feedback) settles off the set point by
+    # g tau / (Iy k0); SF-ESO cancels it.
+    k0 = PAPER_GAINS.k[0][0]
+    errs = {}
+    for controller in ("sf", "sf-eso"):
+        r = simulate(experiment_config("hover", controller, disturbance=dist, duration=20.0))
+        assert r.status is Status.OK
+        ex = r.states[-1, 0] - r.signals["reference.x"][-1]
+        ey = r.states[-1, 2] - r.signals["reference.y"][-1]
+        errs[controller] = math.hypot(ex, ey)
+    assert errs["sf"] == pytest.approx(g * tau / (iy * k0), rel=1e-3)
+    assert errs["sf-eso"] < 1e-4 * errs["sf"]

@@ -90,6 +90,24 @@ def constant_disturbance(force: tuple[float, float, float] = (0.0, 0.0, 0.0),
     return Disturbance(*(Channel(offset=v) for v in values))
 
 
+def com_offset_disturbance(offset: tuple[float, float, float], mass: float,
+                           gravity: float = 9.81) -> Disturbance:
+    """Torque of a centre of mass displaced by ``offset`` [m] (body frame) from the rotors' centre.
+
+    The thrust (0, 0, T) acts at the rotors' centre, at -offset from the centre of mass, so the
+    torque about it is (-offset) x (0, 0, T) = (-r_y T, r_x T, 0) [N m] about the body axes.
+    T is taken as the hover thrust ``mass`` [kg] times ``gravity`` [m/s^2]: a constant
+    torque, exact at hover (the true torque scales with the thrust).  A centre of mass ahead
+    (r_x > 0) pitches the nose down (theta grows).
+    """
+    rx, ry, _ = check_numbers("centre-of-mass offset", offset, 3, unit="m", labels="xyz")
+    if not (math.isfinite(mass) and mass > 0):
+        raise ConfigError(f"centre-of-mass offset: mass must be a positive number [kg], "
+                          f"got {mass!r}")
+    thrust = mass * gravity
+    return constant_disturbance(torque=(-ry * thrust, rx * thrust, 0.0))
+
+
 DISTURBANCE_PRESETS = {
     "paper": paper_disturbance,
     "none": no_disturbance,
@@ -97,5 +115,5 @@ DISTURBANCE_PRESETS = {
 """Named disturbances the CLI and scenario files accept."""
 
 __all__ = ["DISTURBANCE_CHANNELS", "DISTURBANCE_PRESETS", "Disturbance", "DisturbanceEntry",
-           "constant_disturbance",
+           "com_offset_disturbance", "constant_disturbance",
            "no_disturbance", "paper_disturbance"]
