@@ -418,3 +418,21 @@ def test_com_offset_torque_and_its_offset_removed_by_the_eso():
         errs[controller] = math.hypot(ex, ey)
     assert errs["sf"] == pytest.approx(g * tau / (iy * k0), rel=1e-3)
     assert errs["sf-eso"] < 1e-4 * errs["sf"]
+
+
+def test_turbulence_same_seed_same_series_single_and_batched():
+    from quadeso.turbulence import Dryden
+
+    wind = Wind(mean=(3.0, 0.0, 0.0), drag_linear=(0.2, 0.2, 0.1),
+                turbulence=Dryden(altitude=2.0, wind_speed_20ft=7.7))
+    base = sampled(sensors=Sensors(), wind=wind, duration=1.0)
+    a = simulate(replace(base, seed=5))
+    b = simulate(replace(base, seed=5))
+    c = simulate(replace(base, seed=6))
+    np.testing.assert_array_equal(a.signals["disturbance.wind_x"], b.signals["disturbance.wind_x"])
+    assert not np.array_equal(a.signals["disturbance.wind_x"], c.signals["disturbance.wind_x"])
+    out = run_batch(Batch(base, vary={"seed": [5, 6]}))
+    assert out.ok.all()
+    for i, single in enumerate((a, c)):
+        for axis, value in single.metrics.iae.items():
+            assert out.metrics(i).iae[axis] == pytest.approx(value, rel=1e-12, abs=1e-15)
