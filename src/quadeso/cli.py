@@ -2,10 +2,10 @@
 
 Reproduce the paper's Tables I and II and Figures 2 and 3 (``quadeso reproduce``), run one
 experiment with any controller and option (``quadeso simulate``), one scenario file
-(``quadeso run``) or a study of many (``quadeso study``), compare every reading of the paper's
-open choices (``quadeso interpretations``) or time quadeso against scipy and python-control
-(``quadeso bench``).  ``quadeso COMMAND --help`` lists each command's options and their
-defaults.
+(``quadeso run``) or a study of many (``quadeso study``, ``quadeso summarize``), compare every
+reading of the paper's open choices (``quadeso interpretations``) or time quadeso against scipy
+and python-control (``quadeso bench``).  ``quadeso COMMAND --help`` lists each command's
+options and their defaults.
 """
 
 from __future__ import annotations
@@ -271,6 +271,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenarios per chunk, one Parquet file each (default: the file's "
                         "study.chunk, else 1024; a resume keeps the folder's)")
 
+    p = sub.add_parser("summarize", help="statistics and figures of a study's dataset")
+    p.add_argument("dataset", type=Path, metavar="DIR", help="dataset folder of 'quadeso study'")
+    p.add_argument("--by", nargs="+", default=None, metavar="KEY",
+                   help="keys to group by (default: every varied key but the seeds and the "
+                        "random draws, and the controller's label if it varies)")
+    p.add_argument("--metric", nargs="+", default=None, metavar="NAME",
+                   help="metric columns to summarize (default: iae_x iae_y iae_z iae_psi; "
+                        "the first is the one drawn)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="write summary.md, summary.json and the figures here (default: "
+                        "print only)")
+    p.add_argument("--no-figures", action="store_true", help="with --out, skip the figures")
+    p.add_argument("--partial", action="store_true",
+                   help="summarize the chunks present in an interrupted study's folder")
+
     p = sub.add_parser("interpretations",
                        help="how close every reading of the paper's open choices gets")
     p.add_argument("--dt", type=_number("positive"), default=DEFAULT_DT, metavar="S",
@@ -471,6 +486,39 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return code
 
 
+def _cmd_summarize(args: argparse.Namespace) -> int:
+    from quadeso.export import write_json
+    from quadeso.output import atomic_write_text
+    from quadeso.summary import DEFAULT_METRICS, format_summary, load_dataset, summarize
+
+    data = load_dataset(args.dataset, complete=not args.partial)
+    metrics = args.metric or list(DEFAULT_METRICS)
+    rows = summarize(data, args.by, metrics)
+    figures = args.out is not None and not args.no_figures
+    if figures:
+        _require_figures("drawing the figures (skip them with --no-figures)")
+    names = ["summary.md", "summary.json"]
+    if figures:
+        from quadeso.study_plots import FIGURES
+
+        names += FIGURES
+    out = _prepare_out(args.out, names)
+    text = format_summary(rows, metrics)
+    print(text)
+    if out is not None:
+        paths = [atomic_write_text(out / "summary.md", text + "\n"),
+                 write_json({"quadeso_version": data.manifest["quadeso_version"],
+                             "base_scenario": data.manifest["base_scenario"],
+                             "study": data.manifest["study"], "rows": rows},
+                            out / "summary.json")]
+        if figures:
+            from quadeso.study_plots import summary_figures
+
+            paths += summary_figures(data, out, metrics[0], args.by)
+        print(f"wrote {', '.join(p.name for p in paths)} to {args.out}/")
+    return 0
+
+
 def _cmd_interpretations(args: argparse.Namespace) -> int:
     from quadeso.export import write_json
     from quadeso.output import atomic_write_text
@@ -565,7 +613,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "run": _cmd_run,
-            "study": _cmd_study,
+            "study": _cmd_study, "summarize": _cmd_summarize,
             "interpretations": _cmd_interpretations, "conditions": _cmd_conditions,
             "bench": _cmd_bench}
 
