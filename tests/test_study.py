@@ -348,3 +348,23 @@ def test_the_shipped_study_file_loads():
     assert st.base == quadeso.load_scenario(root / "scenarios" / "hover_sf-eso_realistic.toml")
     omega = [st.point(i)["estimator.omega_q"] for i in range(0, 288, 24)]
     assert omega[0] == 5.0 and omega[-1] == 200.0 and omega == sorted(omega)
+
+
+def test_a_study_on_a_dask_cluster_equals_the_local_run(mixed, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    st, _, _, table = mixed
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        def stop_after_one(k, written):
+            if written == 1:
+                raise KeyboardInterrupt
+
+        with pytest.raises(Interrupted):
+            run_study(st, tmp_path / "out", scheduler=cluster.scheduler_address,
+                      on_chunk=stop_after_one)
+        assert len(list((tmp_path / "out").glob("part-*.parquet"))) == 1
+        with distributed.Client(cluster.scheduler_address) as client:
+            run = run_study(st, tmp_path / "out", scheduler=client, resume=True)
+            assert len(run.written) == 4 and run.complete
+            assert client.status == "running"  # a client given is left open
+    assert rows(read_study(tmp_path / "out")) == rows(table)

@@ -270,6 +270,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chunk", type=int, default=None, metavar="N",
                    help="scenarios per chunk, one Parquet file each (default: the file's "
                         "study.chunk, else 1024; a resume keeps the folder's)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the chunks on the workers of this Dask distributed scheduler "
+                        "(tcp://HOST:PORT; needs the 'cluster' extra); the chunks are written "
+                        "here as they finish (default: run here on all cores)")
 
     p = sub.add_parser("summarize", help="statistics and figures of a study's dataset")
     p.add_argument("dataset", type=Path, metavar="DIR", help="dataset folder of 'quadeso study'")
@@ -475,7 +479,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.chunk is not None:
         study = replace(study, chunk=args.chunk)
     folder = args.out if args.out is not None else default_folder(args.file)
-    run, code, elapsed = _compute(None, lambda: run_study(study, folder, resume=args.resume))
+    run, code, elapsed = _compute(None, lambda: run_study(study, folder, resume=args.resume,
+                                                          scheduler=args.scheduler))
     print(f"{run.scenarios} of {len(study)} scenarios in {len(run.written) + len(run.kept)} of "
           f"{run.n_chunks} chunks ({len(run.written)} run in {elapsed:.1f} s, "
           f"{len(run.kept)} kept); {run.failures} did not reach their final time; dataset "

@@ -49,6 +49,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -744,6 +745,7 @@ def chunk_path(folder: str | Path, k: int) -> Path:
 
 def run_study(study: Study, folder: str | Path, *, resume: bool = False,
               progress: bool | None = None, check_all: bool = False,
+              scheduler: Any = None,
               on_chunk: Callable[[int, int], None] | None = None) -> StudyRun:
     """Run ``study`` chunk by chunk into the Parquet dataset ``folder``.
 
@@ -758,6 +760,10 @@ def run_study(study: Study, folder: str | Path, *, resume: bool = False,
     bar of scenarios done, rate, time left and failures (None: when stderr is a terminal).
     ``on_chunk(k, written)`` is called after chunk ``k`` is written (``written`` chunks so
     far).
+
+    ``scheduler``: the address of a Dask distributed scheduler (``tcp://HOST:PORT``) or a
+    ``distributed.Client``; the chunks then run on its workers, and are written here as they
+    finish (in any order: each is its own file, so the dataset is the same).
 
     Ctrl-C stops within a moment and raises :class:`quadeso.errors.Interrupted` whose
     ``partial`` is the :class:`StudyRun` of the chunks kept; the chunk that was running is
@@ -794,11 +800,13 @@ def run_study(study: Study, folder: str | Path, *, resume: bool = False,
     def result() -> StudyRun:
         return StudyRun(out.path, study.n_chunks, tuple(written), kept, done[0], done[1])
 
+    if scheduler is None:
+        tables = _local_chunks(study, todo, lambda d: bar.update_to(done[0] + d))
+    else:
+        tables = _cluster_chunks(study, todo, scheduler)
     try:
-        for k in todo:
+        for k, table in tables:
             start, stop = study.chunk_range(k)
-            base = done[0]
-            table = run_chunk(study, k, lambda d, b=base: bar.update_to(b + d))
             _write_parquet(atomic_write, chunk_path(folder, k), table)
             written.append(k)
             done[0] += stop - start
@@ -810,8 +818,51 @@ def run_study(study: Study, folder: str | Path, *, resume: bool = False,
     except KeyboardInterrupt:  # Interrupted from a batch or a run, or Ctrl-C in between
         raise Interrupted(_stopped(study, folder, written, kept), result()) from None
     finally:
+        tables.close()
         bar.close()
     return result()
+
+
+def _local_chunks(study: Study, todo: Sequence[int],
+                  progress: Callable[[int], None]) -> Iterator[tuple[int, Any]]:
+    """(k, table) of each chunk of ``todo``, run here, in order."""
+    for k in todo:
+        yield k, run_chunk(study, k, progress)
+
+
+def _cluster_chunks(study: Study, todo: Sequence[int],
+                    scheduler: Any) -> Iterator[tuple[int, Any]]:
+    """(k, table) of each chunk of ``todo``, run on a Dask cluster, as they finish.
+
+    ``scheduler`` is the address of a Dask distributed scheduler (``tcp://HOST:PORT``) or a
+    ``distributed.Client``.  The study is sent to the workers once; each task runs one chunk
+    with :func:`run_chunk` (the compiled batch kernel on the worker's cores).  Closing the
+    iterator (Ctrl-C, an error) cancels the chunks not yet finished.
+    """
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ConfigError("a scheduler needs Dask distributed: pip install "
+                          "'quadeso[cluster]' (or distributed)") from None
+    own = not isinstance(scheduler, Client)
+    try:
+        client = Client(scheduler, set_as_default=False) if own else scheduler
+    except (OSError, ValueError, TypeError) as err:
+        raise ConfigError(f"cannot reach the Dask scheduler {show(scheduler)}: {err}") from None
+    futures = []
+    try:
+        shared = client.scatter(study, broadcast=True)
+        token = uuid.uuid4().hex
+        futures = [client.submit(run_chunk, shared, k, key=f"quadeso-chunk-{k}-{token}",
+                                 pure=False) for k in todo]
+        index = {f.key: k for f, k in zip(futures, todo, strict=True)}
+        for future in as_completed(futures, loop=client.loop):
+            yield index[future.key], future.result()
+    finally:
+        if futures:
+            client.cancel(futures)
+        if own:
+            client.close()
 
 
 def _stopped(study: Study, folder: Path, written: list[int], kept: tuple[int, ...]) -> str:
