@@ -191,9 +191,9 @@ def test_enums_are_written_by_value_and_none_as_the_string_none():
 
 def test_controller_kinds_are_the_registered_controllers():
     kinds = controller_kinds()
-    assert kinds == {"dfl": FeedbackLinearization, "pid": CascadedPID}
-    for preset in CONTROLLERS.values():
-        assert type(preset.make()[0]) in kinds.values()
+    assert kinds["dfl"] is FeedbackLinearization and kinds["pid"] is CascadedPID
+    made = {type(preset.make()[0]) for preset in CONTROLLERS.values()}
+    assert set(kinds.values()) == made
 
 
 NAME = "test-gain"  # the block "module" of the controller below
@@ -271,7 +271,7 @@ BASES = {"sf-eso": SF_ESO, "realistic": REALISTIC}
     ("sf-eso", 'init = "zero"', 'init = "oracle"', "estimator.init", "must be one of"),
     ("sf-eso", 'omega_psi = "none"', 'omega_psi = "nothing"', "estimator.omega_psi",
      "or 'none'"),
-    ("sf-eso", 'kind = "dfl"', 'kind = "lqr"', "controller.kind", "must be one of ['dfl', 'pid']"),
+    ("sf-eso", 'kind = "dfl"', 'kind = "mpc"', "controller.kind", "must be one of ['dfl', 'pid'"),
     ("sf-eso", 'payload = "none"', "payload = 3", "payload", "must be a table"),
     ("sf-eso", "position = [\n    0.0,\n    0.0,\n    0.0,\n]", "position = 1.0",
      "initial.position", "must be an array"),
@@ -424,3 +424,20 @@ def test_run_refuses_a_bad_file_in_one_line_with_exit_2(tmp_path, capsys):
                    f"be > 0 [rad/s], got 0.0"]
     assert main(["run", str(tmp_path / "none.toml")]) == 2
     assert "no such scenario file" in capsys.readouterr().err
+
+
+def test_interpretations_json_carries_every_runs_scenario(tmp_path, capsys, monkeypatch):
+    import quadeso.reproduce as reproduce
+
+    table = reproduce.interpretation_table
+    monkeypatch.setattr(reproduce, "interpretation_table",
+                        lambda **options: table(**options, duration=2.0))
+    assert main(["interpretations", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "interpretations.json").read_text())
+    assert data["quadeso_version"] == quadeso.__version__
+    first = data["rows"][0]
+    sc = scenario_from_dict(first["scenarios"]["hover_sf-eso"])
+    assert sc == experiment_config("hover", "sf-eso", feedback=first["feedback"],
+                                   entry=first["entry"], eso_init=first["eso_init"],
+                                   duration=2.0)
+    assert scenario_from_dict(data["rows"][-1]["scenarios"]["circle_sf"]).initial.thrust == 0.0

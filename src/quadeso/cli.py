@@ -551,7 +551,10 @@ def _cmd_interpretations(args: argparse.Namespace) -> int:
     print(text)
     if out is not None:
         atomic_write_text(out / "interpretations.md", text + "\n")
-        write_json({"rows": rows, "complete": not code}, out / "interpretations.json")
+        from quadeso import __version__
+
+        write_json({"quadeso_version": __version__, "rows": rows, "complete": not code},
+                   out / "interpretations.json")
     if code:
         print(f"quadeso interpretations: interrupted after {len(rows)} rows; they are shown "
               f"above", file=sys.stderr)

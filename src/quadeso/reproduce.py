@@ -148,8 +148,7 @@ class Reproduction:
                        for e in Experiment}
         out["failed"] = [f"{e.value}/{self.runs[e, c].label}" for e, c in self.failed]
         out["quadeso_version"] = __version__
-        out["scenarios"] = {f"{e.value}_{c}": scenario_to_dict(r.scenario)
-                            for (e, c), r in self.runs.items()}
+        out["scenarios"] = _scenarios(self)
         return out
 
     def format_tables(self) -> str:
@@ -228,11 +227,12 @@ def interpretation_table(progress: Callable[[str], None] | None = None, **overri
     row runs the literal zero initial thrust.
 
     Each row has ``cells`` (16 relative differences: Table I then II, SF then SF-ESO, axes
-    x, y, z, psi), ``status`` (of every run) and ``failed`` (notes of the runs that stopped
-    early).  A cell of a failed run is None, and so is the row's ``mean_abs`` (mean of
-    |difference| over the 16 cells) when any cell failed: a mean over fewer cells would not
-    compare with the other rows.  The final row has ``cells`` and ``mean_abs`` None and the
-    ``message`` of its (singular) runs.  Ctrl-C raises :class:`quadeso.errors.Interrupted`
+    x, y, z, psi), ``status`` (of every run), ``failed`` (notes of the runs that stopped
+    early) and ``scenarios`` (the scenario of every run, by "experiment_controller").  A cell
+    of a failed run is None, and so is the row's ``mean_abs`` (mean of |difference| over the
+    16 cells) when any cell failed: a mean over fewer cells would not compare with the other
+    rows.  The final row has ``cells`` and ``mean_abs`` None and the ``message`` of its
+    (singular) runs.  Ctrl-C raises :class:`quadeso.errors.Interrupted`
     with the finished rows as its ``partial``.
     """
     rows: list[dict] = []
@@ -256,14 +256,21 @@ def _interpretation_rows(rows: list[dict], progress: Callable[[str], None] | Non
                      "cells": cells, "mean_abs": mean_abs,
                      "status": [r.status.value for r in rep.runs.values()],
                      "failed": [f"{e.value}/{rep.runs[e, c].label}: "
-                                f"{failure_note(rep.runs[e, c])}" for e, c in rep.failed]})
+                                f"{failure_note(rep.runs[e, c])}" for e, c in rep.failed],
+                     "scenarios": _scenarios(rep)})
         if progress:
             progress(f"{len(rows)}/{len(combos)} {fb.value} {entry.value} {init.value}")
     zero = run_paper(initial=InitialCondition(thrust=0.0), **overrides)
     rows.append({"feedback": "any", "entry": "any", "eso_init": "any", "initial_thrust": 0.0,
                  "cells": None, "mean_abs": None,
                  "status": [r.status.value for r in zero.runs.values()],
-                 "message": next(iter(zero.runs.values())).message})
+                 "message": next(iter(zero.runs.values())).message,
+                 "scenarios": _scenarios(zero)})
+
+
+def _scenarios(rep: Reproduction) -> dict[str, dict]:
+    """The scenario of every run by "experiment_controller" (scenario-file data)."""
+    return {f"{e.value}_{c}": scenario_to_dict(r.scenario) for (e, c), r in rep.runs.items()}
 
 
 def format_interpretation_markdown(rows: list[dict]) -> str:

@@ -53,7 +53,8 @@ def _check_numeric(data: Dataset, key: str) -> None:
 def sweep(data: Dataset, x: str, metric: str, lines: str | None = None) -> plt.Figure:
     """Median of ``metric`` against ``x`` with its 5-95 % band, one line per value of ``lines``.
 
-    Points where every scenario failed are left out; crosses on the axis mark them.
+    Points where every scenario failed are left out; the lower panel gives the failure rate
+    at every point.
     """
     _check_numeric(data, x)
     fig, (ax, fail_ax) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True,
@@ -69,10 +70,6 @@ def sweep(data: Dataset, x: str, metric: str, lines: str | None = None) -> plt.F
         color = plots.style(str(value[0]), n)["color"] if lines == "label" else f"C{n % 10}"
         ax.plot(xs, med, "o-", color=color, label=name, ms=3)
         ax.fill_between(xs, lo, hi, color=color, alpha=0.2, lw=0)
-        failed = np.isnan(med)
-        if failed.any():
-            ax.plot(xs[failed], np.full(failed.sum(), np.nanmin(lo) if np.isfinite(lo).any()
-                                        else 0.0), "x", color=color, ms=6)
         fail_ax.plot(xs, 100 * rate, "o-", color=color, ms=3)
     for a in (ax, fail_ax):
         if _log(np.asarray(data.columns[x], dtype=float)):
