@@ -21,7 +21,7 @@ def run_cli(*args):
     (["--dt", "0"], "--dt"),
     (["--dt", "0.05"], "dt = 0.05 s is too large"),
     (["--duration", "-1"], "--duration"),
-    (["--controller", "lqr"], "--controller"),
+    (["--controller", "nope"], "--controller"),
     (["--feedback", "oracle"], "--feedback"),
     (["--duration", "10", "--dt", "0.003"], "does not divide"),
     (["--execution", "sampled"], "needs a control_rate"),

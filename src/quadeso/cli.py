@@ -73,18 +73,37 @@ def _warm_core(scenarios) -> None:
 
     A first, cold compile of a loop takes a while; later processes load it from numba's cache.
     """
+    from quadeso.compose import composition
     from quadeso.simulate import simulate
+    from quadeso.watch import ProgressBar
 
+    firsts: dict = {}
+    for sc in scenarios:  # one short run per distinct loop compiles (or loads) it
+        firsts.setdefault(composition(sc), sc)
     notice = threading.Timer(COMPILE_NOTICE_AFTER_S, lambda: print(
         "quadeso: compiling the closed loop (first use of this controller and execution after "
         "installing; then cached)...", file=sys.stderr, flush=True))
+    # On a terminal a bar shows the loops done and the time elapsed while numba compiles.
+    bar = ProgressBar(len(firsts), "compiling the closed loop", "loop")
+    done = threading.Event()
+
+    def tick() -> None:
+        while not done.wait(0.5):
+            bar.refresh()
+
+    ticker = threading.Thread(target=tick, daemon=True)
     notice.start()
+    ticker.start()
     try:
-        for sc in scenarios:
+        for i, sc in enumerate(firsts.values()):
             short = sc.with_(duration=sc.dt * sc.steps_per_sample, record_every=1)
             simulate(short)
+            bar.update_to(i + 1)
     finally:
         notice.cancel()
+        done.set()
+        ticker.join()
+        bar.close()
 
 
 def _add_reading_options(p: argparse.ArgumentParser) -> None:

@@ -66,16 +66,24 @@ class ProgressBar:
                              delay=PROGRESS_DELAY_S, dynamic_ncols=True, leave=False,
                              unit_scale=True)
 
+    # Every change goes through tqdm's update(), which draws nothing before the delay and
+    # keeps the time of the last drawing, so that close() erases a bar that was drawn.
+
     def update_to(self, done: float) -> None:
         """Show ``done`` units finished."""
         if self._bar is not None:
-            self._bar.n = done
-            self._bar.refresh()
+            self._bar.update(done - self._bar.n)
 
     def note(self, text: str) -> None:
         """Show ``text`` after the counts (e.g. the failures so far)."""
         if self._bar is not None:
-            self._bar.set_postfix_str(text, refresh=True)
+            self._bar.set_postfix_str(text, refresh=False)
+            self._bar.update(0)
+
+    def refresh(self) -> None:
+        """Redraw the bar, whose elapsed time moves on although no unit finished."""
+        if self._bar is not None:
+            self._bar.update(0)
 
     def close(self) -> None:
         """Remove the bar."""
