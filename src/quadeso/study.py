@@ -49,6 +49,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -197,8 +198,11 @@ class Study:
 
     def point(self, i: int) -> dict[str, Any]:
         """Varied values of scenario ``i`` (TOML values, by key)."""
-        index = np.unravel_index(i, self.shape) if self.axes else ()
-        return {k: axis.values[j][int(p)] for axis, p in zip(self.axes, index, strict=True)
+        index = []
+        for n in reversed(self.shape):  # the last axis varies fastest
+            i, p = divmod(i, n)
+            index.append(p)
+        return {k: axis.values[j][p] for axis, p in zip(self.axes, reversed(index), strict=True)
                 for j, k in enumerate(axis.keys)}
 
     def scenario(self, i: int) -> Scenario:
@@ -255,9 +259,9 @@ def _axis_prefix(axis: Axis, key: str, lines: Mapping[str, int]) -> str:
     for prefix in ("grid", "random.vary", "study"):
         if f"{prefix}.{key}" in lines:
             return prefix
-    for j in range(len(lines)):
-        if f"zip[{j}].{key}" in lines:
-            return f"zip[{j}]"
+    for name in lines:
+        if re.fullmatch(rf"zip\[\d+\]\.{re.escape(key)}", name):
+            return name[:-len(key) - 1]
     return {"grid": "grid", "random": "random.vary", "seeds": "study"}.get(axis.kind, axis.kind)
 
 
@@ -549,13 +553,25 @@ def plan_chunk(study: Study, k: int) -> list[_Group]:
     from quadeso.batch import Batch
 
     start, stop = study.chunk_range(k)
-    groups: dict[str, _Group] = {}
+    groups: dict[tuple, _Group] = {}
+    known: dict[tuple[str, str], bool] = {}  # (key, repr of a plain value) -> batchable
     for i in range(start, stop):
         p = study.point(i)
-        batched = tuple(key for key, v in p.items() if key != "seed" and _batchable(key, v))
-        rest = {key: v for key, v in p.items() if key not in batched and key != "seed"}
-        tag = json.dumps([batched, rest], sort_keys=True)
-        group = groups.setdefault(tag, _Group(batched, [], []))
+        batched = []
+        rest = []
+        for key, v in p.items():
+            if key == "seed":
+                continue
+            text = repr(v) if isinstance(v, int | float | str) else json.dumps(v, sort_keys=True)
+            ok = known.get((key, text))
+            if ok is None:
+                ok = known[(key, text)] = _batchable(key, v)
+            if ok:
+                batched.append(key)
+            else:
+                rest.append((key, text))
+        tag = (tuple(batched), tuple(rest))
+        group = groups.setdefault(tag, _Group(tuple(batched), [], []))
         group.indices.append(i)
         group.points.append(p)
     for group in groups.values():
