@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from quadeso.blocks.control import dfl, pid
+from quadeso.blocks.control import dfl, lqr, pid
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.estimation import EsoSettings
 from quadeso.errors import ConfigError
@@ -46,9 +46,15 @@ def _pid(eso: EsoSettings | None = None, **options) -> tuple[ControllerParams, N
     return pid.CascadedPID(**options), None
 
 
+def _lqr(**options) -> tuple[ControllerParams, None]:
+    return lqr.HoverLQR(**options), None
+
+
 _DFL_OPTIONS = ("eso", "gains", "feedback", "reference_feedforward", "model")
 _PID_OPTIONS = ("position_bandwidth", "attitude_bandwidth", "yaw_bandwidth", "max_tilt",
                 "feedforward", "model")
+_LQR_OPTIONS = ("state_weights", "input_weights", "feedforward", "tilt_compensation",
+                "max_tilt", "measured_heading", "model")
 
 CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
     ControllerPreset("sf", "dynamic feedback linearization with state feedback (27)",
@@ -57,6 +63,8 @@ CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
                      "disturbance compensation (29)", _dfl(True), _DFL_OPTIONS),
     ControllerPreset("pid", "cascaded PID: position PID -> thrust and attitude targets -> "
                      "attitude PD", _pid, _PID_OPTIONS),
+    ControllerPreset("lqr", "LQR on the hover linearization (Bryson's-rule weights), "
+                     "flat reference feed-forward", _lqr, _LQR_OPTIONS),
 )}
 """Every controller quadeso can run, by the name the CLI and scenario files use."""
 
