@@ -32,10 +32,22 @@ def run_limit(p, cmd):
     return f_sat, flags
 
 
-def run_limited(p, cmd):
+def new_work():
+    return np.zeros(1, dtype=block.WORK_DTYPE)[0]
+
+
+def run_limited(p, cmd, w=None):
+    """limited() of ``cmd``; it also keeps in ``w`` what output() and derivative() read."""
     u = np.full(4, np.nan)
-    block.limited(np.asarray(cmd, dtype=float), p, u)
+    block.limited(np.asarray(cmd, dtype=float), p, new_work() if w is None else w, u)
     return u
+
+
+def prepared(p, cmd):
+    """The work record after limited(cmd), as the loop calls it before output and derivative."""
+    w = new_work()
+    run_limited(p, cmd, w)
+    return w
 
 
 def random_commands(rng, rotors, n):
@@ -313,10 +325,11 @@ def rk4(p, cmd_of_t, xa, t_end, n):
     for j in range(n):
         t = j * h
         cmd = cmd_of_t(t)  # held over the step (the loop's zero-order hold)
-        block.derivative(xa, cmd, p, k[0])
-        block.derivative(xa + 0.5 * h * k[0], cmd, p, k[1])
-        block.derivative(xa + 0.5 * h * k[1], cmd, p, k[2])
-        block.derivative(xa + h * k[2], cmd, p, k[3])
+        w = prepared(p, cmd)
+        block.derivative(xa, cmd, p, w, k[0])
+        block.derivative(xa + 0.5 * h * k[0], cmd, p, w, k[1])
+        block.derivative(xa + 0.5 * h * k[1], cmd, p, w, k[2])
+        block.derivative(xa + h * k[2], cmd, p, w, k[3])
         xa = xa + h / 6 * (k[0] + 2 * k[1] + 2 * k[2] + k[3])
     return xa
 
@@ -335,7 +348,7 @@ def test_rotor_speed_step_reaches_63_percent_at_time_constant():
     np.testing.assert_array_equal(xa[4:], 0.0)  # never saturated
     # the applied input follows the rotor speeds, not the command
     u = np.empty(4)
-    block.output(xa, cmd, p, u)
+    block.output(xa, cmd, p, prepared(p, cmd), u)
     np.testing.assert_allclose(u, r.mixer() @ (r.thrust_coefficient * xa[:4] ** 2), rtol=1e-14)
     assert HOVER < u[0] < cmd[0]
 
@@ -349,9 +362,9 @@ def test_saturated_time_grows_at_rate_one_only_while_saturated():
     hover = np.array([HOVER, 0.0, 0.0, 0.0])
     dxa = np.empty(block.N_STATE)
     xa0 = block.initial_state(r, HOVER)
-    block.derivative(xa0, roll, p, dxa)
+    block.derivative(xa0, roll, p, prepared(p, roll), dxa)
     np.testing.assert_array_equal(dxa[4:], [0.0, 1.0, 0.0, 1.0])
-    block.derivative(xa0, hover, p, dxa)
+    block.derivative(xa0, hover, p, prepared(p, hover), dxa)
     np.testing.assert_array_equal(dxa, 0.0)
     xa = rk4(p, lambda t: roll if t < 0.05 - 1e-12 else hover, xa0, 0.08, 80)
     np.testing.assert_allclose(xa[4:], [0.0, 0.05, 0.0, 0.05], rtol=1e-12, atol=0.0)
@@ -364,7 +377,8 @@ def test_no_lag_output_is_mixer_of_saturated_command(rng):
     u, dxa = np.empty(4), np.empty(block.N_STATE)
     for cmd in random_commands(rng, r, 300):
         f_sat, flags = run_limit(p, cmd)
-        block.output(xa, cmd, p, u)
+        w = prepared(p, cmd)
+        block.output(xa, cmd, p, w, u)
         mixed = r.mixer() @ f_sat
         np.testing.assert_allclose(u, mixed, rtol=1e-13, atol=1e-14)
         # limited: M f_sat too, but with the priority's exact thrust (the command itself when
@@ -373,7 +387,7 @@ def test_no_lag_output_is_mixer_of_saturated_command(rng):
         np.testing.assert_allclose(u_lim[1:], mixed[1:], rtol=1e-13, atol=1e-14)
         assert abs(u_lim[0] - mixed[0]) <= 1e-12
         assert abs(u_lim[0] - f_sat.sum()) <= 1e-12
-        block.derivative(xa, cmd, p, dxa)
+        block.derivative(xa, cmd, p, w, dxa)
         np.testing.assert_array_equal(dxa[:4], 0.0)
         np.testing.assert_array_equal(dxa[4:], flags)
 

@@ -15,14 +15,17 @@ block          interface (compiled functions)
 =============  =============================================================================
 plant          ``attitude(x, att)``, ``derivative(t, x, att, u, force, torque, p, dx)``,
                ``outputs(x, y)``, ``divergence(x)``
-actuation      ``limited(cmd, p, u_lim)``, ``output(xa, cmd, p, u)``,
-               ``derivative(xa, cmd, p, dxa)``
-sensing        ``measure(t, x, att, force, force_dot, p_plant, p, w, xm, att_m, oracle)``
+actuation      ``limited(cmd, p, work, u_lim)``, ``output(xa, cmd, p, work, u)``,
+               ``derivative(xa, cmd, p, work, dxa)`` (``limited`` is called first for each
+               command, so it may leave what the other two need in ``work``)
+sensing        ``measure(t, x, att, force, force_dot, p_plant, p, w, xm, att_m, oracle,
+               fresh)``
 disturbance    ``begin_step(t, p, work)``, ``evaluate(t, x, p, work, force, torque, v_dist,
                force_dot, wind)``
 reference      ``begin_step(t, p, work)``, ``evaluate(t, p, work, ref)``
 estimation     ``start(xe, y, p)``, ``output(xe, p, w_hat, d_hat, has)``,
-               ``derivative(t, xe, y, v, p, dxe)``, ``advance(t, xe, y, v, p, work)``
+               ``derivative(t, xe, y, v, fresh, p, dxe)``, ``advance(t, xe, y, v, fresh, p,
+               work)``
 control        ``output(t, xc, xm, att_m, oracle, w_hat, d_hat, has, ref, v_dist, p, work,
                cmd, v, aux)``, ``applied(xc, cmd, u_lim, v, p, work, v_app)``,
                ``derivative(xc, p, work, dxc)``, ``advance(xc, p, work, h)``

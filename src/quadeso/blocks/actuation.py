@@ -44,19 +44,19 @@ def init_work(p, w) -> None:
 
 
 @jit_inline
-def limited(cmd: np.ndarray, p, u_lim: np.ndarray) -> None:
+def limited(cmd: np.ndarray, p, w, u_lim: np.ndarray) -> None:
     """Write the command after the actuators' limits into ``u_lim`` (4,): the command itself."""
     for i in range(4):
         u_lim[i] = cmd[i]
 
 
 @jit_inline
-def output(xa: np.ndarray, cmd: np.ndarray, p, u: np.ndarray) -> None:
+def output(xa: np.ndarray, cmd: np.ndarray, p, w, u: np.ndarray) -> None:
     """Write the applied thrust and torques into ``u`` (4,): the command itself."""
     for i in range(4):
         u[i] = cmd[i]
 
 
 @jit_inline
-def derivative(xa: np.ndarray, cmd: np.ndarray, p, dxa: np.ndarray) -> None:
+def derivative(xa: np.ndarray, cmd: np.ndarray, p, w, dxa: np.ndarray) -> None:
     """Rate of the actuation state (nothing to write)."""

@@ -109,8 +109,9 @@ def initial_state(rotors: Rotors, hover_thrust: float) -> np.ndarray:
     return out
 
 
-WORK_DTYPE = np.dtype([("unused", "f8")])
-"""Scratch of one run (none needed; numpy records need one field)."""
+WORK_DTYPE = np.dtype([("f_sat", "f8", (4,)), ("flags", "f8", (4,))])
+"""Scratch of one run: the rotor thrusts [N] and saturation flags of the last command that
+:func:`limited` saturated (read by :func:`output` and :func:`derivative`)."""
 
 
 @jit_inline
@@ -315,8 +316,11 @@ def limit(cmd: np.ndarray, p, f_sat: np.ndarray, sat_flags: np.ndarray) -> None:
 
 
 @jit_inline
-def limited(cmd: np.ndarray, p, u_lim: np.ndarray) -> None:
+def limited(cmd: np.ndarray, p, w, u_lim: np.ndarray) -> None:
     """Write M f_sat into ``u_lim`` (4): the command after saturation [N], [N m].
+
+    Keeps f_sat and the saturation flags in ``w`` for :func:`output` and :func:`derivative`,
+    which the loop calls after it with the same command.
 
     What the rotors are driven towards, and what the controller and observer must be told.
     A command within the limits is returned as it is (not remixed, which would differ from it
@@ -324,6 +328,9 @@ def limited(cmd: np.ndarray, p, u_lim: np.ndarray) -> None:
     difference from the command means a limit acted.
     """
     f0, f1, f2, f3, g0, g1, g2, g3, thrust = _saturate(cmd, p)
+    f_sat, flags = w["f_sat"], w["flags"]
+    f_sat[0], f_sat[1], f_sat[2], f_sat[3] = f0, f1, f2, f3
+    flags[0], flags[1], flags[2], flags[3] = g0, g1, g2, g3
     if g0 + g1 + g2 + g3 == 0.0:
         for i in range(4):
             u_lim[i] = cmd[i]
@@ -333,11 +340,11 @@ def limited(cmd: np.ndarray, p, u_lim: np.ndarray) -> None:
 
 
 @jit_inline
-def output(xa: np.ndarray, cmd: np.ndarray, p, u: np.ndarray) -> None:
+def output(xa: np.ndarray, cmd: np.ndarray, p, w, u: np.ndarray) -> None:
     """Write the applied thrust [N] and torques [N m] into ``u`` (4).
 
     u = M f with f_i = k_f omega_i^2 from the state's rotor speeds when time_constant > 0;
-    u = M f_sat of the command (no lag) when time_constant is 0.
+    u = M f_sat of the command (kept by :func:`limited`) when time_constant is 0.
     """
     if p["time_constant"] > 0.0:
         k_f = p["thrust_coefficient"]
@@ -347,19 +354,20 @@ def output(xa: np.ndarray, cmd: np.ndarray, p, u: np.ndarray) -> None:
         w3 = xa[SPEED + 3]
         _mix(p["mixer"], k_f * w0 * w0, k_f * w1 * w1, k_f * w2 * w2, k_f * w3 * w3, u)
     else:
-        f0, f1, f2, f3, _, _, _, _, _ = _saturate(cmd, p)
-        _mix(p["mixer"], f0, f1, f2, f3, u)
+        f = w["f_sat"]
+        _mix(p["mixer"], f[0], f[1], f[2], f[3], u)
 
 
 @jit_inline
-def derivative(xa: np.ndarray, cmd: np.ndarray, p, dxa: np.ndarray) -> None:
+def derivative(xa: np.ndarray, cmd: np.ndarray, p, w, dxa: np.ndarray) -> None:
     """Write the rate of the actuation state into ``dxa`` (8).
 
     d omega_i/dt = (sqrt(f_sat_i / k_f) - omega_i) / time_constant [rad/s^2] (0 when
     time_constant is 0), then d sat_i/dt = 1 while rotor i's allocation is outside its limits,
     else 0.
     """
-    f0, f1, f2, f3, g0, g1, g2, g3, _ = _saturate(cmd, p)
+    f0, f1, f2, f3 = w["f_sat"][0], w["f_sat"][1], w["f_sat"][2], w["f_sat"][3]
+    g0, g1, g2, g3 = w["flags"][0], w["flags"][1], w["flags"][2], w["flags"][3]
     tau = p["time_constant"]
     if tau > 0.0:
         k_f = p["thrust_coefficient"]

@@ -149,11 +149,11 @@ def rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we, wc, bus, dz):
     if status != st.OK:
         dz[:] = 0.0
         return status
-    A.limited(bus["cmd"], pa, bus["u_lim"])
+    A.limited(bus["cmd"], pa, wa, bus["u_lim"])
     C.applied(xc, bus["cmd"], bus["u_lim"], bus["v"], pc, wc, bus["v_app"])
-    A.output(xa, bus["cmd"], pa, bus["u"])
+    A.output(xa, bus["cmd"], pa, wa, bus["u"])
     P.derivative(t, x, bus["att"], bus["u"], bus["force"], bus["torque"], pp, dz[0:NP])
-    A.derivative(xa, bus["cmd"], pa, dz[OA:OA + NA])
+    A.derivative(xa, bus["cmd"], pa, wa, dz[OA:OA + NA])
     C.derivative(xc, pc, wc, dz[OC:OC + NC])
     P.outputs(bus["xm"], bus["y"])
     E.derivative(t, xe, bus["y"], bus["v_app"], bus["fresh"], pe, dz[OE:OE + NE])
@@ -171,17 +171,17 @@ def plant_rhs_into(t, z, pp, pa, pd, pr, wa, wd, wr, bus, dz):
     D.evaluate(t, x, pd, wd, bus["force"], bus["torque"], bus["v_dist"], bus["force_dot"],
                bus["wind"])
     R.evaluate(t, pr, wr, bus["ref"])
-    A.output(xa, bus["cmd"], pa, bus["u"])
+    A.output(xa, bus["cmd"], pa, wa, bus["u"])
     P.derivative(t, x, bus["att"], bus["u"], bus["force"], bus["torque"], pp, dz[0:NP])
-    A.derivative(xa, bus["cmd"], pa, dz[OA:OA + NA])
+    A.derivative(xa, bus["cmd"], pa, wa, dz[OA:OA + NA])
     P.outputs(x, bus["y_true"])
     M.derivative(t, bus["y_true"], bus["ref"], bus["v"], dz[OQ:OQ + NQ])
     return st.OK
 
 
 @jit
-def sample_into(t, z, s, k, delay, h, pp, pa, ps, pd, pr, pe, pc, ws, wd, wr, we, wc, bus,
-                hist):
+def sample_into(t, z, s, k, delay, h, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we, wc,
+                bus, hist):
     """Sampled execution: the k-th control sample at time t; returns the status."""
     x = z[0:NP]
     P.attitude(x, bus["att"])
@@ -211,7 +211,7 @@ def sample_into(t, z, s, k, delay, h, pp, pa, ps, pd, pr, pe, pc, ws, wd, wr, we
                       bus["ref"], bus["v_dist"], pc, wc, bus["cmd"], bus["v"], bus["aux"])
     if status != st.OK:
         return status
-    A.limited(bus["cmd"], pa, bus["u_lim"])
+    A.limited(bus["cmd"], pa, wa, bus["u_lim"])
     C.applied(xc, bus["cmd"], bus["u_lim"], bus["v"], pc, wc, bus["v_app"])
     E.advance(t, xe, bus["y"], bus["v_app"], fresh, pe, we)
     C.advance(xc, pc, wc, h)
@@ -302,7 +302,7 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
         R.begin_step(t, pr, wr)
         if SAMPLED and n % n_sub == 0 and n < n_steps:
             status = sample_into(t, z, s, k_sample, delay, h_sample, pp, pa, ps, pd, pr, pe, pc,
-                                 ws, wd, wr, we, wc, bus, hist)
+                                 wa, ws, wd, wr, we, wc, bus, hist)
             k_sample += 1
             if status != st.OK:
                 break
@@ -374,7 +374,8 @@ def evaluate_sampled(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
     hist = np.zeros((1, NM))
     s_copy = s.copy()
     status = sample_into(t, z, s_copy, 0, 0, 0.0, pp[0], pa[0], ps[0], pd[0], pr[0], pe[0],
-                         pc[0], w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"], hist)
+                         pc[0], w["wa"], w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"],
+                         hist)
     if status == st.OK:
         status = plant_rhs_into(t, z, pp[0], pa[0], pd[0], pr[0], w["wa"], w["wd"], w["wr"],
                                 w["bus"], dz)
