@@ -60,6 +60,8 @@ def _number(kind: str):
             raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
         if kind == "positive" and value <= 0:
             raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+        if kind == "non-negative" and value < 0:
+            raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
         return value
     parse.__name__ = f"{kind} number"
     return parse
@@ -327,6 +329,32 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="W", help="ESO bandwidths [rad/s] to run each ESO-based controller "
                    f"at (default: {' '.join(f'{w:g}' for w in COMPARED_BANDWIDTHS)})")
     p.add_argument("--json", action="store_true", help="print the rows as one JSON line")
+
+    p = sub.add_parser("analyze", help="linear analysis of one translational axis: "
+                       "disturbance and noise transfer functions, bandwidth suggestion")
+    p.add_argument("--noise", type=_number("non-negative"), default=1e-3, metavar="M",
+                   help="position noise, standard deviation [m] (default: %(default)g)")
+    p.add_argument("--rate", type=_number("positive"), default=100.0, metavar="HZ",
+                   help="rate of the position samples [Hz] (default: %(default)g)")
+    p.add_argument("--band", type=_number("positive"), nargs=2, default=[0.5, 3.0],
+                   metavar=("LO", "HI"), help="angular frequencies the disturbance occupies "
+                   "[rad/s] (default: 0.5 3, those of (31))")
+    p.add_argument("--accel", type=_number("non-negative"), default=1.0, metavar="A",
+                   help="disturbance force per unit mass, amplitude [m/s^2] (default: "
+                        "%(default)g)")
+    p.add_argument("--feedback", choices=["true", "estimated"], default="estimated",
+                   help="states the SF acts on: the true ones (ideal sensing) or the ESO's "
+                        "estimates (measured outputs; default)")
+    p.add_argument("--authority", type=_number("positive"), default=None, metavar="V",
+                   help="largest |v| the actuators give [m/s^4] (default: the reference "
+                        "rotors' at hover, g tau_max / I)")
+    p.add_argument("--omega-q", type=_number("positive"), nargs="+", default=[10.0, 20.0, 70.0],
+                   metavar="W", help="ESO bandwidths [rad/s] drawn in the Bode figure "
+                   "(default: 10 20 70)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="write analysis.json, bode.png and tradeoff.png here (default: print "
+                        "only)")
+    p.add_argument("--json", action="store_true", help="print the results as one JSON line")
 
     p = sub.add_parser("bench", help="time quadeso against solve_ivp and python-control")
     p.add_argument("--quick", action="store_true", help="fewer repeats and batch sizes")
@@ -633,6 +661,61 @@ def _cmd_conditions(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from quadeso.export import json_safe, write_json
+    from quadeso.linear import AUTHORITY_SIGMAS, AxisDesign, rotor_authority, suggest, tradeoff
+
+    if args.out is not None:
+        _require_figures("--out (it writes the Bode and trade-off figures)")
+    out = _prepare_out(args.out, ["analysis.json", "bode.png", "tradeoff.png"])
+    estimated = args.feedback == "estimated"
+    authority = rotor_authority() if args.authority is None else args.authority
+    rows = tradeoff(args.noise, args.rate, tuple(args.band), args.accel, estimated=estimated,
+                    authority=authority)
+    best = suggest(rows)
+    result = {"noise_m": args.noise, "rate_hz": args.rate, "band_rad_s": list(args.band),
+              "accel_m_s2": args.accel, "feedback": args.feedback, "authority_m_s4": authority,
+              "rows": [asdict(r) for r in rows],
+              "suggested_omega_q": None if best is None else best.omega}
+    if args.json:
+        print(json.dumps(json_safe(result), allow_nan=False))
+    else:
+        print(f"SF-ESO, one translational axis, SF on the {args.feedback} states; position "
+              f"noise {args.noise:g} m at {args.rate:g} Hz; disturbance F/m of {args.accel:g} "
+              f"m/s^2 in {args.band[0]:g}-{args.band[1]:g} rad/s; authority {authority:.0f} "
+              f"m/s^4\n")
+        print("| omega_q [rad/s] | RMS error, disturbance [m] | RMS error, noise [m] | "
+              "total [m] | RMS v from noise [m/s^4] | fits the authority |")
+        print("|---|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r.omega:g} | {r.disturbance_rms:.4g} | {r.noise_rms:.3g} | "
+                  f"{r.total_rms:.4g} | {r.noise_v_rms:.4g} | {'yes' if r.feasible else 'no'} |")
+        how = (f"the bandwidth with the smallest predicted total RMS error among those where "
+               f"{AUTHORITY_SIGMAS:g} standard deviations of the noise-driven v fit in the "
+               f"authority")
+        if best is None:
+            print(f"\nno bandwidth qualifies: the noise alone would saturate the actuators "
+                  f"({how})")
+        else:
+            print(f"\nsuggested omega_q = {best.omega:g} rad/s: {how}")
+    if out is not None:
+        from quadeso.plots import bode_magnitudes, save, tradeoff_figure
+
+        designs = [AxisDesign(omega=None, compensate=False)] + [
+            AxisDesign(omega=w, estimated=estimated) for w in args.omega_q]
+        save(bode_magnitudes(designs, f"One translational axis, SF on the {args.feedback} "
+                                      f"states"), out / "bode.png")
+        save(tradeoff_figure(rows, authority, f"SF-ESO bandwidth: {args.noise:g} m noise at "
+                                              f"{args.rate:g} Hz, F/m {args.accel:g} m/s^2 in "
+                                              f"{args.band[0]:g}-{args.band[1]:g} rad/s",
+                             None if best is None else best.omega), out / "tradeoff.png")
+        write_json(result, out / "analysis.json")
+        print(f"wrote analysis.json, bode.png, tradeoff.png to {args.out}/")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from quadeso.bench import main_bench
 
@@ -642,7 +725,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "run": _cmd_run,
             "study": _cmd_study, "summarize": _cmd_summarize,
             "interpretations": _cmd_interpretations, "conditions": _cmd_conditions,
-            "bench": _cmd_bench}
+            "analyze": _cmd_analyze, "bench": _cmd_bench}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

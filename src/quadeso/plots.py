@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -452,3 +452,72 @@ def single_run_figures(result: SimulationResult, out: Path, stem: str,
     if fig is not None:
         paths.append(save(fig, out / f"{stem}_conditions.png"))
     return paths
+
+
+def bode_magnitudes(designs: Sequence, title: str,
+                    omega: np.ndarray | None = None) -> plt.Figure:
+    """Bode magnitudes of one translational axis for each design.
+
+    Force disturbance (per unit mass) to the error; position noise to the error and to the
+    linearized input v (what the actuators must follow).  ``designs``:
+    :class:`quadeso.linear.AxisDesign` records, one curve each.
+    """
+    from quadeso.linear import gain_at
+
+    w = np.geomspace(0.01, 1000.0, 600) if omega is None else np.asarray(omega, dtype=float)
+    fig, axes = plt.subplots(1, 3, figsize=(15.0, 4.8), layout="constrained")
+    panels = (("a", "e", r"$|E / (F/m)|$ [s$^2$]", "force disturbance -> tracking error"),
+              ("n", "e", r"$|E / N|$", "position noise -> tracking error"),
+              ("n", "v", r"$|V / N|$ [s$^{-4}$]", "position noise -> linearized input v"))
+    for ax, (inp, out, ylabel, what) in zip(axes, panels, strict=True):
+        shades = plt.cm.viridis(np.linspace(0.0, 0.85, max(len(designs), 2)))
+        for i, design in enumerate(designs):
+            if inp == "n" and design.omega is None:
+                continue  # SF on the true states does not see the measurement
+            color = KNOWN_COLORS["SF"] if design.omega is None else shades[i]
+            ax.loglog(w, gain_at(design, inp, out, w), label=design.label, color=color,
+                      lw=1.3)
+        ax.set_xlabel(r"$\omega$ [rad/s]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(what, fontsize=10)
+        ax.grid(alpha=0.3, which="both")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4),
+               fontsize=9, frameon=False)
+    fig.suptitle(title)
+    return fig
+
+
+def tradeoff_figure(rows: Sequence, authority: float, title: str,
+                    chosen: float | None = None) -> plt.Figure:
+    """Predicted RMS errors and noise-driven v against the ESO bandwidth.
+
+    ``rows``: the rows of :func:`quadeso.linear.tradeoff`; ``chosen``: the suggested bandwidth.
+    """
+    omega = np.array([r.omega for r in rows])
+    fig, axes = plt.subplots(2, 1, figsize=(8.5, 7.0), sharex=True, layout="constrained")
+    ax = axes[0]
+    ax.loglog(omega, [r.disturbance_rms for r in rows], label="from the disturbance")
+    ax.loglog(omega, [r.noise_rms for r in rows], label="from the position noise")
+    ax.loglog(omega, [r.total_rms for r in rows], color="k", lw=1.6, label="total")
+    ax.set_ylabel("predicted RMS error [m]")
+    ax.legend(fontsize=9)
+    ax = axes[1]
+    from quadeso.linear import AUTHORITY_SIGMAS
+
+    ax.loglog(omega, [AUTHORITY_SIGMAS * r.noise_v_rms for r in rows], color="tab:red",
+              label=f"{AUTHORITY_SIGMAS:g} x RMS of v from the noise")
+    ax.axhline(authority, color="k", ls="--", lw=0.9,
+               label=f"actuator authority {authority:.0f} m/s$^4$")
+    ax.set_ylabel(r"v [m/s$^4$]")
+    ax.set_xlabel(r"ESO bandwidth $\omega_q$ [rad/s]")
+    ax.legend(fontsize=9)
+    for a in axes:
+        a.grid(alpha=0.3, which="both")
+        if chosen is not None:
+            a.axvline(chosen, color="tab:green", lw=1.0)
+    if chosen is not None:
+        axes[0].annotate(f"suggested {chosen:g} rad/s", (chosen, axes[0].get_ylim()[1]),
+                         fontsize=8, color="tab:green", ha="left", va="top")
+    fig.suptitle(title)
+    return fig
