@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from quadeso.blocks.control import dfl, lqr, pid
+from quadeso.blocks.control import dfl, lqr, pid, se3
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.estimation import EsoSettings
 from quadeso.errors import ConfigError
@@ -50,11 +50,17 @@ def _lqr(**options) -> tuple[ControllerParams, None]:
     return lqr.HoverLQR(**options), None
 
 
+def _se3(**options) -> tuple[ControllerParams, None]:
+    return se3.GeometricSE3(**options), None
+
+
 _DFL_OPTIONS = ("eso", "gains", "feedback", "reference_feedforward", "model")
 _PID_OPTIONS = ("position_bandwidth", "attitude_bandwidth", "yaw_bandwidth", "max_tilt",
                 "feedforward", "model")
 _LQR_OPTIONS = ("state_weights", "input_weights", "feedforward", "tilt_compensation",
                 "max_tilt", "measured_heading", "model")
+_SE3_OPTIONS = ("position_gain", "velocity_gain", "attitude_gain", "rate_gain", "max_tilt",
+                "torque_model", "model")
 
 CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
     ControllerPreset("sf", "dynamic feedback linearization with state feedback (27)",
@@ -65,6 +71,8 @@ CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
                      "attitude PD", _pid, _PID_OPTIONS),
     ControllerPreset("lqr", "LQR on the hover linearization (Bryson's-rule weights), "
                      "flat reference feed-forward", _lqr, _LQR_OPTIONS),
+    ControllerPreset("se3", "geometric tracking control on SE(3) (Lee, Leok, McClamroch "
+                     "2010)", _se3, _SE3_OPTIONS),
 )}
 """Every controller quadeso can run, by the name the CLI and scenario files use."""
 
