@@ -330,6 +330,23 @@ def build_parser() -> argparse.ArgumentParser:
                    f"at (default: {' '.join(f'{w:g}' for w in COMPARED_BANDWIDTHS)})")
     p.add_argument("--json", action="store_true", help="print the rows as one JSON line")
 
+    p = sub.add_parser("compare", help="every controller on the same cases, ranked per metric")
+    p.add_argument("--controllers", nargs="+", choices=list(CONTROLLERS), default=None,
+                   metavar="NAME", help=f"controllers to compare (default: all: "
+                   f"{' '.join(CONTROLLERS)})")
+    p.add_argument("--cases", nargs="+", default=None, metavar="CASE",
+                   help="experiments, optionally with ':realistic', or scenario files (.toml) "
+                        "whose controller is swapped (default: hover circle hover:realistic "
+                        "circle:realistic)")
+    p.add_argument("--metric", nargs="+", default=None, metavar="NAME",
+                   help="metrics to show, the first ranks: iae ise itae rms max_abs (sums over "
+                        "x, y, z), thrust_effort torque_effort saturated_s (default: all, "
+                        "ranked by iae)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="write compare.md, compare.csv, compare.json and one figure per case "
+                        "with the responses overlaid (default: print only)")
+    p.add_argument("--json", action="store_true", help="print the rows as one JSON line")
+
     p = sub.add_parser("analyze", help="linear analysis of one translational axis: "
                        "disturbance and noise transfer functions, bandwidth suggestion")
     p.add_argument("--noise", type=_number("non-negative"), default=1e-3, metavar="M",
@@ -661,6 +678,79 @@ def _cmd_conditions(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from quadeso.compare import (
+        BUILTIN_CASES,
+        EXTRA_METRICS,
+        RANKED_METRICS,
+        cases_of,
+        flat_rows,
+        format_ranking,
+        run_comparison,
+    )
+    from quadeso.export import json_safe, write_json
+    from quadeso.output import atomic_write_text
+    from quadeso.watch import ProgressBar
+
+    metrics = args.metric or list(RANKED_METRICS + EXTRA_METRICS)
+    unknown = [m for m in metrics if m not in RANKED_METRICS + EXTRA_METRICS]
+    if unknown:
+        raise ConfigError(f"unknown metric {', '.join(map(repr, unknown))}; known: "
+                          f"{', '.join(RANKED_METRICS + EXTRA_METRICS)}")
+    controllers = args.controllers or list(CONTROLLERS)
+    cases = cases_of(args.cases or BUILTIN_CASES)
+    if args.out is not None:
+        _require_figures("--out (it writes the overlaid responses)")
+    out = _prepare_out(args.out, ["compare.md", "compare.csv", "compare.json"]
+                       + [f"{c.name.replace(':', '_')}_time.png" for c in cases])
+    scenarios = [c.build(name) for c in cases for name in controllers]  # checked before runs
+    _compute(out, lambda: _warm_core(scenarios), keep_partial=False)
+    bar = ProgressBar(len(scenarios), "compare", "run")
+    results: dict[str, dict] = {}
+    done: list[dict] = []
+
+    def advance(row: dict) -> None:
+        done.append(row)
+        bar.update_to(len(done))
+
+    def keep(case: str, controller: str, result) -> None:
+        if out is not None:
+            results.setdefault(case, {})[controller] = result
+
+    try:
+        rows, code, elapsed = _compute(out, lambda: run_comparison(controllers, cases,
+                                                                   advance, keep))
+    finally:
+        bar.close()
+    text = format_ranking(rows, metrics)
+    if args.json:
+        print(json.dumps(json_safe({"rows": rows}), allow_nan=False))
+    else:
+        print(text)
+        print(f"\n{len(rows)} runs in {elapsed:.1f} s")
+    if out is not None:
+        import csv
+        import io
+
+        from quadeso.plots import save, time_response
+
+        header, table = flat_rows(rows)
+        buf = io.StringIO()
+        writer = csv.writer(buf)
+        writer.writerow(header)
+        writer.writerows(table)
+        atomic_write_text(out / "compare.csv", buf.getvalue())
+        atomic_write_text(out / "compare.md", text + "\n")
+        write_json({"rows": rows}, out / "compare.json")
+        for case, by in results.items():
+            good = {r.label: r for r in by.values() if r.ok}
+            if good:
+                save(time_response(good, f"{case}: every controller that finished"),
+                     out / f"{case.replace(':', '_')}_time.png")
+        print(f"wrote compare.md, compare.csv, compare.json and the figures to {args.out}/")
+    return code
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
@@ -725,7 +815,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "run": _cmd_run,
             "study": _cmd_study, "summarize": _cmd_summarize,
             "interpretations": _cmd_interpretations, "conditions": _cmd_conditions,
-            "analyze": _cmd_analyze, "bench": _cmd_bench}
+            "compare": _cmd_compare, "analyze": _cmd_analyze, "bench": _cmd_bench}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,184 @@
+"""Controllers side by side: every registered controller on the same scenarios and metrics.
+
+A comparison runs each controller on each named case (an experiment of the paper under named
+flight conditions, or a scenario file whose plant, disturbance and conditions are kept while
+the controller is swapped) and ranks the controllers per case and metric.
+
+Ranking: by the sum over x, y and z of a metric (yaw is reported, not ranked: the paper's yaw
+loop is the same for SF and SF-ESO), lower first; a run that failed ranks after every run that
+finished.  Effort is measured on what the actuators applied, so it compares across
+controllers: the integral of (thrust - m g)^2 [N^2 s] and of |torque|^2 [N^2 m^2 s].
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from quadeso.errors import ConfigError
+from quadeso.scenario import Scenario
+
+RANKED_METRICS = ("iae", "ise", "itae", "rms", "max_abs")
+"""Metrics of :class:`quadeso.result.Metrics` the comparison ranks (summed over x, y, z)."""
+
+EXTRA_METRICS = ("thrust_effort", "torque_effort", "saturated_s")
+"""Metrics computed from the applied input (and the rotors' saturated time)."""
+
+BUILTIN_CASES = ("hover", "circle", "hover:realistic", "circle:realistic")
+"""Named cases: an experiment, optionally with ':' and named flight conditions."""
+
+DEFAULT_CONTROLLERS: tuple[str, ...] | None = None
+"""None: every registered controller."""
+
+
+@dataclass(frozen=True, slots=True)
+class Case:
+    """One scenario the controllers are compared on: a name and how to build each run."""
+
+    name: str
+    build: Callable[[str], Scenario]
+
+
+def _experiment_case(name: str) -> Case:
+    from quadeso.experiments import experiment_config
+
+    experiment, _, conditions = name.partition(":")
+    conditions = conditions or "ideal"
+    experiment_config(experiment, "sf-eso", conditions=conditions)  # refuse a bad name now
+    return Case(name, lambda c: experiment_config(experiment, c, conditions=conditions))
+
+
+def _file_case(path: Path) -> Case:
+    from quadeso.blocks.control import CONTROLLERS, make_controller
+    from quadeso.scenario_file import load_scenario
+
+    base = load_scenario(path)
+
+    def build(controller: str) -> Scenario:
+        options = {}
+        # Measured outputs: feedback linearization must act on the ESO's estimates.
+        if not base.ideal and "feedback" in CONTROLLERS[controller].options:
+            options["feedback"] = "estimated"
+        ctrl, eso = make_controller(controller, **options)
+        if eso is not None and base.estimator is not None:
+            eso = base.estimator  # keep the file's observer settings
+        return replace(base, controller=ctrl, estimator=eso)
+
+    return Case(path.stem, build)
+
+
+def cases_of(names: Sequence[str]) -> list[Case]:
+    """Cases from names (:data:`BUILTIN_CASES` style) or paths of scenario files (.toml)."""
+    cases = []
+    for name in names:
+        if str(name).endswith(".toml"):
+            path = Path(name)
+            if not path.is_file():
+                raise ConfigError(f"scenario file {str(path)!r} does not exist")
+            cases.append(_file_case(path))
+        else:
+            cases.append(_experiment_case(str(name)))
+    return cases
+
+
+def _extra(result) -> dict[str, float | None]:
+    sc = result.scenario
+    t = result.t
+    out: dict[str, float | None] = {"thrust_effort": None, "torque_effort": None,
+                                    "saturated_s": None}
+    if len(t) < 2:
+        return out
+    s = result.signals
+    hover = sc.plant.mass * sc.plant.gravity
+    thrust = s["actuation.thrust"] - hover
+    torque2 = sum(s[f"actuation.{n}"] ** 2 for n in ("tau_phi", "tau_theta", "tau_psi"))
+    out["thrust_effort"] = float(np.trapezoid(thrust**2, t))
+    out["torque_effort"] = float(np.trapezoid(torque2, t))
+    if sc.rotors is not None:
+        out["saturated_s"] = float(max(s[f"actuation.sat_{i}"][-1] for i in range(1, 5)))
+    return out
+
+
+def run_comparison(controllers: Sequence[str], cases: Sequence[Case],
+                   on_run: Callable[[dict], None] | None = None,
+                   keep: Callable[[str, str, object], None] | None = None) -> list[dict]:
+    """One row per (case, controller): labels, status, message, t_stop and every metric.
+
+    Every scenario is built (and checked) before the first run.  ``on_run(row)`` is called
+    after each run, ``keep(case, controller, result)`` with each result (for figures).
+    """
+    from quadeso.simulate import simulate
+
+    planned = [(case, c, case.build(c)) for case in cases for c in controllers]
+    rows = []
+    for case, controller, scenario in planned:
+        r = simulate(scenario)
+        row = {"case": case.name, "controller": controller, "label": r.label,
+               "status": r.status.value, "message": r.message, "t_stop": r.t_stop,
+               "metrics": r.metrics.as_dict(), **_extra(r)}
+        rows.append(row)
+        if keep is not None:
+            keep(case.name, controller, r)
+        if on_run is not None:
+            on_run(row)
+    return rows
+
+
+def score(row: dict, metric: str) -> float:
+    """The ranked value of ``metric`` for a row: the x + y + z sum, or an extra metric."""
+    if row["status"] != "ok":
+        return math.inf
+    if metric in EXTRA_METRICS:
+        value = row[metric]
+        return math.inf if value is None else value
+    return sum(row["metrics"][metric][a] for a in ("x", "y", "z"))
+
+
+def ranking(rows: Sequence[dict], case: str, metric: str) -> list[tuple[int, dict]]:
+    """(rank, row) of one case, best first; failed runs last, all with the same rank."""
+    mine = sorted((r for r in rows if r["case"] == case), key=lambda r: score(r, metric))
+    ranked = []
+    for i, row in enumerate(mine):
+        ranked.append((i + 1 if math.isfinite(score(row, metric)) else len(mine), row))
+    return ranked
+
+
+def format_ranking(rows: Sequence[dict], metrics: Sequence[str] = ("iae",)) -> str:
+    """Markdown: per case, the controllers ranked by the first metric, with the others."""
+    lines = []
+    for case in dict.fromkeys(r["case"] for r in rows):
+        head = " | ".join(f"{m} (x+y+z)" if m in RANKED_METRICS else m for m in metrics)
+        lines += [f"\n**{case}**\n", f"| rank | controller | {head} | psi IAE | status |",
+                  "|---|---|" + "---|" * len(metrics) + "---|---|"]
+        for rank, row in ranking(rows, case, metrics[0]):
+            cells = []
+            for m in metrics:
+                v = score(row, m)
+                cells.append("-" if not math.isfinite(v) else f"{v:.4g}")
+            psi = row["metrics"]["iae"]["psi"] if row["status"] == "ok" else math.nan
+            status = ("ok" if row["status"] == "ok"
+                      else f"{row['status']} at t = {row['t_stop']:.2f} s")
+            lines.append(f"| {rank} | {row['label']} | " + " | ".join(cells)
+                         + f" | {psi:.4g} | {status} |")
+    return "\n".join(lines).strip()
+
+
+def flat_rows(rows: Sequence[dict]) -> tuple[list[str], list[list]]:
+    """(header, rows) for CSV: one column per metric and axis."""
+    header = ["case", "controller", "label", "status", "t_stop"]
+    metric_cols = [(m, a) for m in (*RANKED_METRICS, "effort") for a in ("x", "y", "z", "psi")]
+    header += [f"{m}_{a}" for m, a in metric_cols] + list(EXTRA_METRICS)
+    table = []
+    for r in rows:
+        table.append([r["case"], r["controller"], r["label"], r["status"], r["t_stop"]]
+                     + [r["metrics"][m][a] for m, a in metric_cols]
+                     + [r[m] for m in EXTRA_METRICS])
+    return header, table
+
+
+__all__ = ["BUILTIN_CASES", "RANKED_METRICS", "Case", "cases_of", "flat_rows",
+           "format_ranking", "ranking", "run_comparison", "score"]
