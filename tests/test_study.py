@@ -28,7 +28,9 @@ from quadeso.study import (
     chunk_path,
     load_study,
     read_study,
+    row_scenario,
     run_study,
+    study_from_spec,
     study_from_text,
     study_metadata,
 )
@@ -368,3 +370,20 @@ def test_a_study_on_a_dask_cluster_equals_the_local_run(mixed, tmp_path):
             assert len(run.written) == 4 and run.complete
             assert client.status == "running"  # a client given is left open
     assert rows(read_study(tmp_path / "out")) == rows(table)
+
+
+def test_a_row_is_regenerated_from_its_own_parquet_file(tmp_path):
+    text = study_text(study={"chunk": 3}, **{k: v for k, v in GRID_ZIP_RANDOM.items()
+                                             if k in ("zip", "random")})
+    text = text.replace('"estimator.omega_psi" = ', '"estimator.omega_q" = ')
+    st = study_from_text(text)
+    assert len(st) == 4
+    run_study(st, tmp_path / "out")
+    assert study_from_spec(st.spec()).spec() == st.spec()
+    data = rows(read_study(tmp_path / "out"))
+    for i in (0, 3):
+        sc = row_scenario(chunk_path(tmp_path / "out", i // 3), i)
+        assert sc == st.scenario(i) == row_scenario(tmp_path / "out", i)
+        assert simulate(sc).metrics.iae["x"] == pytest.approx(data[i]["iae_x"], rel=1e-9)
+    with pytest.raises(ConfigError, match="no row 4; the study has rows 0 to 3"):
+        row_scenario(tmp_path / "out", 4)

@@ -962,11 +962,48 @@ def study_metadata(path: str | Path) -> dict[str, Any]:
     return json.loads(meta[METADATA_KEY])
 
 
+def study_from_spec(spec: Mapping[str, Any], name: str = "<study>") -> Study:
+    """The :class:`Study` that a dataset records (the ``study`` of its metadata).
+
+    Random draws are drawn again from their recorded seed and distributions.
+    """
+    src = Source(name)
+    try:
+        base = scenario_from_dict(spec["base"], Source(name, prefix="study.base"))
+        axes = tuple(_random_axis(a["definition"], src) if "definition" in a
+                     else Axis(a["kind"], tuple(a["keys"]), tuple(tuple(v) for v in a["values"]))
+                     for a in spec["axes"])
+    except (KeyError, TypeError):
+        raise ConfigError(f"{name}: the recorded study is incomplete") from None
+    return Study(base, axes, name=name)
+
+
+def row_scenario(path: str | Path, index: int) -> Scenario:
+    """The scenario of row ``index`` of a study's dataset, from the dataset alone.
+
+    ``path`` is the dataset folder or one of its Parquet files (whose metadata holds the
+    study).  Running the scenario gives the row's numbers again.
+    """
+    path = Path(path)
+    if path.is_dir():
+        try:
+            meta = json.loads((path / MANIFEST).read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(f"{path}: no study dataset (no {MANIFEST})") from None
+    else:
+        meta = study_metadata(path)
+    study = study_from_spec(meta["study"], str(path))
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(study):
+        raise ConfigError(f"{path}: no row {show(index)}; the study has rows 0 to "
+                          f"{len(study) - 1}")
+    return study.scenario(index)
+
+
 def default_folder(study_path: str | Path) -> Path:
     """Dataset folder of a study file when none is given: ``results/<stem>``."""
     return Path("results") / Path(study_path).stem
 
 
 __all__ = ["DEFAULT_CHUNK", "Axis", "Study", "StudyRun", "chunk_path", "default_folder",
-           "load_study", "read_study", "run_chunk", "run_study", "study_from_text",
-           "study_metadata"]
+           "load_study", "read_study", "row_scenario", "run_chunk", "run_study",
+           "study_from_spec", "study_from_text", "study_metadata"]
