@@ -161,9 +161,13 @@ class Study:
         keys = [k for axis in self.axes for k in axis.keys]
         for i, k in enumerate(keys):
             for other in keys[:i]:
-                if k == other or k.startswith(other + ".") or other.startswith(k + "."):
-                    raise ConfigError(f"{self.name}: key {k!r} varies twice (also as "
-                                      f"{other!r}); give each key one axis")
+                if k == other:
+                    raise ConfigError(f"{self.name}: key {k!r} varies on two axes; give each "
+                                      f"key one axis")
+                if k.startswith(other + ".") or other.startswith(k + "."):
+                    inner, outer = (k, other) if len(k) > len(other) else (other, k)
+                    raise ConfigError(f"{self.name}: key {inner!r} lies inside {outer!r}, "
+                                      f"which varies too; give each key one axis")
         for axis in self.axes:
             for k in axis.keys:
                 _check_path(self.base, k, self._source(axis, k))
