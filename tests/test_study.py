@@ -266,13 +266,17 @@ NOISY = experiment_config("hover", "sf-eso", feedback="estimated", disturbance=n
                           sensors=Sensors(position_noise=1e-3), seed=0)
 
 
-def test_same_seed_same_noise_for_any_chunk_size(tmp_path):
+def test_same_seed_same_noise_for_any_chunk_size_and_number_of_threads(tmp_path,
+                                                                        monkeypatch):
     text = study_text(NOISY, study={"seeds": [3, 4, 3]},
                       grid={"sensors.position_noise": [1e-3, 2e-3]})
     st = study_from_text(text)
     run_study(st, tmp_path / "a")
     import dataclasses
 
+    import quadeso.batch
+
+    monkeypatch.setattr(quadeso.batch, "BATCH_THREADS", 1)
     run_study(dataclasses.replace(st, chunk=2), tmp_path / "b")
     a, b = rows(read_study(tmp_path / "a")), rows(read_study(tmp_path / "b"))
     assert a == b
