@@ -342,6 +342,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="metrics to show, the first ranks: iae ise itae rms max_abs (sums over "
                         "x, y, z), thrust_effort torque_effort saturated_s (default: all, "
                         "ranked by iae)")
+    p.add_argument("--omega-q", type=_number("positive"), default=None, metavar="W",
+                   help="ESO bandwidth [rad/s] of every controller that runs an ESO (default: "
+                        "each case's, the paper's 70)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write compare.md, compare.csv, compare.json and one figure per case "
                         "with the responses overlaid (default: print only)")
@@ -698,7 +701,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         raise ConfigError(f"unknown metric {', '.join(map(repr, unknown))}; known: "
                           f"{', '.join(RANKED_METRICS + EXTRA_METRICS)}")
     controllers = args.controllers or list(CONTROLLERS)
-    cases = cases_of(args.cases or BUILTIN_CASES)
+    cases = cases_of(args.cases or BUILTIN_CASES, args.omega_q)
     if args.out is not None:
         _require_figures("--out (it writes the overlaid responses)")
     out = _prepare_out(args.out, ["compare.md", "compare.csv", "compare.json"]

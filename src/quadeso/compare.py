@@ -71,8 +71,26 @@ def _file_case(path: Path) -> Case:
     return Case(path.stem, build)
 
 
-def cases_of(names: Sequence[str]) -> list[Case]:
-    """Cases from names (:data:`BUILTIN_CASES` style) or paths of scenario files (.toml)."""
+def with_bandwidth(case: Case, omega_q: float) -> Case:
+    """``case`` with the ESO bandwidth ``omega_q`` [rad/s] for every controller that runs one.
+
+    The translational bandwidth is set; the yaw ESO, if any, keeps its own.
+    """
+    def build(controller: str) -> Scenario:
+        sc = case.build(controller)
+        if sc.estimator is None:
+            return sc
+        return replace(sc, estimator=replace(sc.estimator, omega_q=omega_q))
+
+    return Case(case.name, build)
+
+
+def cases_of(names: Sequence[str], omega_q: float | None = None) -> list[Case]:
+    """Cases from names (:data:`BUILTIN_CASES` style) or paths of scenario files (.toml).
+
+    ``omega_q`` [rad/s]: the ESO bandwidth of every controller that runs one (default: each
+    case's own).
+    """
     cases = []
     for name in names:
         if str(name).endswith(".toml"):
@@ -82,7 +100,7 @@ def cases_of(names: Sequence[str]) -> list[Case]:
             cases.append(_file_case(path))
         else:
             cases.append(_experiment_case(str(name)))
-    return cases
+    return cases if omega_q is None else [with_bandwidth(c, omega_q) for c in cases]
 
 
 def _extra(result) -> dict[str, float | None]:

@@ -31,12 +31,14 @@ class ControllerPreset:
     options: tuple[str, ...]
 
 
-def _dfl(compensate: bool) -> Callable[..., tuple[ControllerParams, EsoSettings | None]]:
+def _dfl(compensate: bool, feedforward: bool = False
+         ) -> Callable[..., tuple[ControllerParams, EsoSettings | None]]:
     def make(eso: EsoSettings | None = None, **options) -> tuple[ControllerParams,
                                                                  EsoSettings | None]:
         if eso is not None and not isinstance(eso, EsoSettings):
             raise ConfigError(f"controller option eso must be an EsoSettings or None, got "
                               f"{show(eso)}")
+        options.setdefault("reference_feedforward", feedforward)
         ctrl = dfl.FeedbackLinearization(compensate=compensate, **options)
         return ctrl, ((EsoSettings() if eso is None else eso) if ctrl.needs_estimator else None)
     return make
@@ -67,6 +69,9 @@ CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
                      _dfl(False), _DFL_OPTIONS),
     ControllerPreset("sf-eso", "dynamic feedback linearization, state feedback and ESO "
                      "disturbance compensation (29)", _dfl(True), _DFL_OPTIONS),
+    ControllerPreset("sf-eso-ff", "SF-ESO with the flat-output reference feed-forward "
+                     "(the reference's derivatives up to the fourth)", _dfl(True, True),
+                     _DFL_OPTIONS),
     ControllerPreset("pid", "cascaded PID: position PID -> thrust and attitude targets -> "
                      "attitude PD", _pid, _PID_OPTIONS),
     ControllerPreset("lqr", "LQR on the hover linearization (Bryson's-rule weights), "

@@ -130,8 +130,9 @@ class FeedbackLinearization(ControllerParams):
 
     @property
     def label(self) -> str:
-        """Name in tables and figures: "SF" or "SF-ESO"."""
-        return "SF-ESO" if self.compensate else "SF"
+        """Name in tables and figures: "SF" or "SF-ESO", "+FF" with reference feed-forward."""
+        return ("SF-ESO" if self.compensate else "SF") + (
+            "+FF" if self.reference_feedforward else "")
 
     @property
     def needs_estimator(self) -> bool:
