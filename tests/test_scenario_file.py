@@ -179,6 +179,13 @@ def test_left_out_keys_take_the_records_defaults():
     assert loads_scenario("[estimator]\nomega_q = 50\n").estimator == EsoSettings(omega_q=50.0)
 
 
+@pytest.mark.parametrize("controller", list(CONTROLLERS))
+@pytest.mark.parametrize("conditions", ["ideal", "realistic"])
+def test_every_registered_controller_round_trips(controller, conditions):
+    sc = experiment_config("circle", controller, conditions=conditions)
+    assert loads_scenario(dump_scenario(sc)) == sc
+
+
 def test_enums_are_written_by_value_and_none_as_the_string_none():
     text = dump_scenario(experiment_config("hover", "sf"))
     assert 'execution = "continuous"' in text and 'feedback = "true"' in text
