@@ -145,7 +145,7 @@ def test_both_succeeding_still_gives_the_reduction(hover_ok):
 def test_write_outputs_of_failed_runs_writes_only_tables_json(singular, tmp_path):
     paths = write_outputs(singular, tmp_path)
     assert paths == [tmp_path / "tables.json"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["tables.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tables.json", "tables.md"]
     data = json.loads((tmp_path / "tables.json").read_text(), parse_constant=_strict)
     assert data["hover"]["SF"]["x"] is None
 

@@ -350,6 +350,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "with the responses overlaid (default: print only)")
     p.add_argument("--json", action="store_true", help="print the rows as one JSON line")
 
+    p = sub.add_parser("report", help="one self-contained HTML page of result folders")
+    p.add_argument("folders", nargs="+", type=Path, metavar="DIR",
+                   help="folders written by a command's --out (reproduce, compare, analyze, "
+                        "interpretations, summarize, simulate)")
+    p.add_argument("--out", type=Path, default=Path("report.html"), metavar="FILE",
+                   help="the HTML file to write (default: %(default)s)")
+    p.add_argument("--title", default="quadeso report", help="page title (default: "
+                   "%(default)s)")
+
     p = sub.add_parser("analyze", help="linear analysis of one translational axis: "
                        "disturbance and noise transfer functions, bandwidth suggestion")
     p.add_argument("--noise", type=_number("non-negative"), default=1e-3, metavar="M",
@@ -754,15 +763,28 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return code
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from quadeso.output import atomic_write_text
+    from quadeso.report import build_report
+
+    if args.out.is_dir():
+        raise ConfigError(f"--out {args.out}: is a folder; give the HTML file to write")
+    page = build_report(args.folders, args.title)
+    atomic_write_text(args.out, page)
+    print(f"wrote {args.out} ({len(page) / 1e6:.1f} MB, figures embedded)")
+    return 0
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
     from quadeso.export import json_safe, write_json
     from quadeso.linear import AUTHORITY_SIGMAS, AxisDesign, rotor_authority, suggest, tradeoff
+    from quadeso.output import atomic_write_text
 
     if args.out is not None:
         _require_figures("--out (it writes the Bode and trade-off figures)")
-    out = _prepare_out(args.out, ["analysis.json", "bode.png", "tradeoff.png"])
+    out = _prepare_out(args.out, ["analysis.md", "analysis.json", "bode.png", "tradeoff.png"])
     estimated = args.feedback == "estimated"
     authority = rotor_authority() if args.authority is None else args.authority
     rows = tradeoff(args.noise, args.rate, tuple(args.band), args.accel, estimated=estimated,
@@ -772,27 +794,27 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
               "accel_m_s2": args.accel, "feedback": args.feedback, "authority_m_s4": authority,
               "rows": [asdict(r) for r in rows],
               "suggested_omega_q": None if best is None else best.omega}
+    lines = [f"SF-ESO, one translational axis, SF on the {args.feedback} states; position "
+             f"noise {args.noise:g} m at {args.rate:g} Hz; disturbance F/m of {args.accel:g} "
+             f"m/s^2 in {args.band[0]:g}-{args.band[1]:g} rad/s; authority {authority:.0f} "
+             f"m/s^4", "",
+             "| omega_q [rad/s] | RMS error, disturbance [m] | RMS error, noise [m] | "
+             "total [m] | RMS v from noise [m/s^4] | fits the authority |",
+             "|---|---|---|---|---|---|"]
+    lines += [f"| {r.omega:g} | {r.disturbance_rms:.4g} | {r.noise_rms:.3g} | "
+              f"{r.total_rms:.4g} | {r.noise_v_rms:.4g} | {'yes' if r.feasible else 'no'} |"
+              for r in rows]
+    how = (f"the bandwidth with the smallest predicted total RMS error among those where "
+           f"{AUTHORITY_SIGMAS:g} standard deviations of the noise-driven v fit in the "
+           f"authority")
+    lines.append("")
+    lines.append(f"no bandwidth qualifies: the noise alone would saturate the actuators ({how})"
+                 if best is None else f"suggested omega_q = {best.omega:g} rad/s: {how}")
+    text = "\n".join(lines)
     if args.json:
         print(json.dumps(json_safe(result), allow_nan=False))
     else:
-        print(f"SF-ESO, one translational axis, SF on the {args.feedback} states; position "
-              f"noise {args.noise:g} m at {args.rate:g} Hz; disturbance F/m of {args.accel:g} "
-              f"m/s^2 in {args.band[0]:g}-{args.band[1]:g} rad/s; authority {authority:.0f} "
-              f"m/s^4\n")
-        print("| omega_q [rad/s] | RMS error, disturbance [m] | RMS error, noise [m] | "
-              "total [m] | RMS v from noise [m/s^4] | fits the authority |")
-        print("|---|---|---|---|---|---|")
-        for r in rows:
-            print(f"| {r.omega:g} | {r.disturbance_rms:.4g} | {r.noise_rms:.3g} | "
-                  f"{r.total_rms:.4g} | {r.noise_v_rms:.4g} | {'yes' if r.feasible else 'no'} |")
-        how = (f"the bandwidth with the smallest predicted total RMS error among those where "
-               f"{AUTHORITY_SIGMAS:g} standard deviations of the noise-driven v fit in the "
-               f"authority")
-        if best is None:
-            print(f"\nno bandwidth qualifies: the noise alone would saturate the actuators "
-                  f"({how})")
-        else:
-            print(f"\nsuggested omega_q = {best.omega:g} rad/s: {how}")
+        print(text)
     if out is not None:
         from quadeso.plots import bode_magnitudes, save, tradeoff_figure
 
@@ -805,7 +827,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
                                               f"{args.band[0]:g}-{args.band[1]:g} rad/s",
                              None if best is None else best.omega), out / "tradeoff.png")
         write_json(result, out / "analysis.json")
-        print(f"wrote analysis.json, bode.png, tradeoff.png to {args.out}/")
+        atomic_write_text(out / "analysis.md", text + "\n")
+        print(f"wrote analysis.md, analysis.json, bode.png, tradeoff.png to {args.out}/")
     return 0
 
 
@@ -818,7 +841,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 COMMANDS = {"reproduce": _cmd_reproduce, "simulate": _cmd_simulate, "run": _cmd_run,
             "study": _cmd_study, "summarize": _cmd_summarize,
             "interpretations": _cmd_interpretations, "conditions": _cmd_conditions,
-            "compare": _cmd_compare, "analyze": _cmd_analyze, "bench": _cmd_bench}
+            "compare": _cmd_compare, "analyze": _cmd_analyze, "report": _cmd_report,
+            "bench": _cmd_bench}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

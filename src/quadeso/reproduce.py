@@ -298,7 +298,7 @@ def output_names(controllers: Sequence[str] = PAPER_CONTROLLERS, figures: bool =
 
     Pass them to :func:`quadeso.output.prepare_output_dir` before anything runs.
     """
-    names = ["tables.json"]
+    names = ["tables.json", "tables.md"]
     if csv:
         names += [f"{e.value}_{c}.csv" for e in Experiment for c in controllers]
     if figures:
@@ -310,7 +310,7 @@ def output_names(controllers: Sequence[str] = PAPER_CONTROLLERS, figures: bool =
 
 def write_outputs(rep: Reproduction, out: Path, figures: bool = True,
                   csv: bool = True) -> list[Path]:
-    """Write tables.json, one CSV per run and the figures into ``out``.
+    """Write tables.json, tables.md, one CSV per run and the figures into ``out``.
 
     Every file appears complete or not at all.  ``tables.json`` is always written and marks
     failed runs.  A run with fewer than :data:`MIN_CSV_SAMPLES` recorded samples (one that
@@ -324,9 +324,11 @@ def write_outputs(rep: Reproduction, out: Path, figures: bool = True,
         The files written.
     """
     from quadeso.export import write_json, write_timeseries_csv
+    from quadeso.output import atomic_write_text
 
     out = Path(out)
-    paths = [write_json(rep.tables_json(), out / "tables.json")]
+    paths = [write_json(rep.tables_json(), out / "tables.json"),
+             atomic_write_text(out / "tables.md", f"```\n{rep.format_tables()}\n```\n")]
     if csv:
         for (e, c), r in rep.runs.items():
             if len(r.t) >= MIN_CSV_SAMPLES:
