@@ -116,7 +116,7 @@ CLI_CASES = [
         "measurement_delay"),
     # choices
     cli(["simulate", "--experiment", "moon"], 2, "--experiment"),
-    cli(["simulate", "--controller", "lqr"], 2, "--controller"),
+    cli(["simulate", "--controller", "mpc"], 2, "--controller"),
     cli(["simulate", "--controller", "SF"], 2, "--controller"),
     cli(["simulate", "--disturbance", "wind"], 2, "--disturbance"),
     cli(["simulate", "--reading", "literal"], 2, "--reading"),
@@ -360,7 +360,7 @@ API_CASES = [
         "attitude_bandwidth", id="pid bandwidth too fast for dt"),
     api(lambda: PID_BASE.with_(initial=q.InitialCondition(thrust=5.0)), "initial thrust",
         id="pid has no initial thrust"),
-    api(lambda: q.make_controller("lqr"), "lqr", id="make_controller unknown"),
+    api(lambda: q.make_controller("mpc"), "mpc", id="make_controller unknown"),
     api(lambda: q.make_controller(["pid"]), "pid", id="make_controller list"),
     api(lambda: q.make_controller("pid", gains=1), "gains", id="make_controller option"),
     # initial condition
@@ -424,7 +424,7 @@ API_CASES = [
     # experiment_config
     api(lambda: q.experiment_config("moon"), "experiment", id="experiment unknown"),
     api(lambda: q.experiment_config(None), "experiment", id="experiment None"),
-    api(lambda: q.experiment_config("hover", "lqr"), "lqr", id="controller unknown"),
+    api(lambda: q.experiment_config("hover", "mpc"), "mpc", id="controller unknown"),
     api(lambda: q.experiment_config("hover", ["sf"]), "controller", id="controller list"),
     api(lambda: q.experiment_config("hover", "sf", bandwidth=3), "bandwidth",
         id="option unknown"),

@@ -122,8 +122,8 @@ def test_experiment_options_are_checked():
         experiment_config("hover", "pid", feedback="true")
     with pytest.raises(ConfigError, match="controller 'sf' has no option 'speed'"):
         experiment_config("hover", "sf", speed=3)
-    with pytest.raises(ConfigError, match="unknown controller 'lqr'"):
-        experiment_config("hover", "lqr")
+    with pytest.raises(ConfigError, match="unknown controller 'mpc'"):
+        experiment_config("hover", "mpc")
     with pytest.raises(ConfigError, match="max_tilt"):
         CascadedPID(max_tilt=2.0)
 
