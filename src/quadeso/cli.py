@@ -3,9 +3,11 @@
 Reproduce the paper's Tables I and II and Figures 2 and 3 (``quadeso reproduce``), run one
 experiment with any controller and option (``quadeso simulate``), one scenario file
 (``quadeso run``) or a study of many (``quadeso study``, ``quadeso summarize``), compare every
-reading of the paper's open choices (``quadeso interpretations``) or time quadeso against scipy
-and python-control (``quadeso bench``).  ``quadeso COMMAND --help`` lists each command's
-options and their defaults.
+reading of the paper's open choices (``quadeso interpretations``), the controllers under ideal
+and realistic conditions (``quadeso conditions``, ``quadeso compare``), analyse the linear loop
+and choose the ESO's bandwidth (``quadeso analyze``), gather results in one HTML page
+(``quadeso report``) or time quadeso against scipy and python-control (``quadeso bench``).
+``quadeso COMMAND --help`` lists each command's options and their defaults.
 """
 
 from __future__ import annotations
@@ -228,8 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = _Parser(prog="quadeso", description=__doc__.replace("``", "'"),
                      formatter_class=argparse.RawDescriptionHelpFormatter,
-                     epilog="exit codes: 0 done, 2 refused input, 3 a run failed (singular or "
-                            "diverged), 130 interrupted (what finished is kept)")
+                     epilog="exit codes: 0 done, 2 refused input, 3 a run failed (singular, "
+                            "flipped or diverged), 130 interrupted (what finished is kept)")
     parser.add_argument("--version", action="version", version=f"quadeso {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
