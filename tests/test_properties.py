@@ -86,7 +86,7 @@ def build(experiment: str, controller, keywords: dict) -> q.Scenario:
 
 @fast(300)
 @given(experiment=st.sampled_from(["hover", "circle"]),
-       controller=values(["sf", "sf-eso", "pid"], ["lqr", None, "SF"]),
+       controller=values(["sf", "sf-eso", "pid"], ["mpc", None, "SF"]),
        keywords=st.fixed_dictionaries({}, optional=SCENARIO_KEYWORDS))
 def test_a_scenario_either_runs_or_is_refused_in_one_line(experiment, controller, keywords):
     try:
@@ -122,7 +122,7 @@ def choice(valid, invalid=()):
 
 SIMULATE_OPTIONS = {
     "--experiment": choice(["hover", "circle"], ["moon"]),
-    "--controller": choice(["sf", "sf-eso", "pid"], ["lqr", "SF"]),
+    "--controller": choice(["sf", "sf-eso", "pid"], ["mpc", "SF"]),
     "--disturbance": choice(["paper", "none"], ["wind"]),
     "--reading": choice(["paper", "estimated", "nominal", "linearized-input"], ["literal"]),
     "--feedback": choice(["true", "nominal", "estimated"], ["oracle"]),
