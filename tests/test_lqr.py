@@ -1,12 +1,10 @@
 """The hover LQR against its theory: python-control's design, the Riccati equation, the plant's
 linearization, and the compiled loop against the linear closed loop."""
 
-import dataclasses
-
 import control
 import numpy as np
 import pytest
-from scipy.linalg import solve_continuous_are
+from scipy.linalg import expm, solve_continuous_are
 
 from quadeso.blocks import plant
 from quadeso.blocks.control import CONTROLLERS
@@ -162,8 +160,19 @@ def test_flies_the_papers_runs_within_its_tilt_limit(experiment):
     assert np.max(np.abs(r.signals["control.theta_des"])) == pytest.approx(1.2)
 
 
-def test_flies_the_realistic_preset():
-    sc = experiment_config("hover", "lqr", conditions="realistic", duration=10.0)
-    r = simulate(dataclasses.replace(sc, record_every=10))
-    assert r.ok, r.message
-    assert np.max(np.abs(r.error[-1, :3])) < 0.3
+def test_realistic_preset_builds_and_its_sampled_linear_loop_is_stable():
+    """The realistic preset's 500 Hz: the zero-order-hold loop of the design is stable there
+    (the flight itself is in the README's table; the SE3 test flies the preset, which costs a
+    compile of its own per controller)."""
+    sc = experiment_config("hover", "lqr", conditions="realistic")
+    assert sc.sampled and sc.rotors is not None
+    d = sc.controller.design(P)
+    h = sc.sample_period
+    big = np.zeros((16, 16))
+    big[:12, :12], big[:12, 12:] = d.a, d.b
+    phi = expm(big * h)
+    radius = np.max(np.abs(np.linalg.eigvals(phi[:12, :12] - phi[:12, 12:] @ d.gain)))
+    assert radius < 1.0
+    # the same check refuses a control rate at which the sampled loop is unstable
+    with pytest.raises(ConfigError, match="too long for the LQR poles"):
+        experiment_config("hover", "lqr", execution="sampled", control_rate=2.0, dt=0.005)
