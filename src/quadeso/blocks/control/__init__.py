@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from quadeso.blocks.control import dfl, lqr, pid, se3
+from quadeso.blocks.control import adrc, dfl, lqr, pid, se3
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.estimation import EsoSettings
 from quadeso.errors import ConfigError
@@ -56,6 +56,10 @@ def _se3(**options) -> tuple[ControllerParams, None]:
     return se3.GeometricSE3(**options), None
 
 
+def _adrc(**options) -> tuple[ControllerParams, None]:
+    return adrc.LinearADRC(**options), None
+
+
 _DFL_OPTIONS = ("eso", "gains", "feedback", "reference_feedforward", "model")
 _PID_OPTIONS = ("position_bandwidth", "attitude_bandwidth", "yaw_bandwidth", "max_tilt",
                 "feedforward", "model")
@@ -63,6 +67,8 @@ _LQR_OPTIONS = ("state_weights", "input_weights", "feedforward", "tilt_compensat
                 "max_tilt", "measured_heading", "model")
 _SE3_OPTIONS = ("position_gain", "velocity_gain", "attitude_gain", "rate_gain", "max_tilt",
                 "torque_model", "model")
+_ADRC_OPTIONS = ("position_bandwidth", "position_observer_bandwidth", "attitude_bandwidth",
+                 "attitude_observer_bandwidth", "max_tilt", "model")
 
 CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
     ControllerPreset("sf", "dynamic feedback linearization with state feedback (27)",
@@ -78,6 +84,8 @@ CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
                      "flat reference feed-forward", _lqr, _LQR_OPTIONS),
     ControllerPreset("se3", "geometric tracking control on SE(3) (Lee, Leok, McClamroch "
                      "2010)", _se3, _SE3_OPTIONS),
+    ControllerPreset("adrc", "cascaded linear ADRC: third-order ESO and PD per position axis "
+                     "and attitude angle (bandwidth parameterized)", _adrc, _ADRC_OPTIONS),
 )}
 """Every controller quadeso can run, by the name the CLI and scenario files use."""
 

@@ -1,0 +1,371 @@
+"""Control block: cascaded linear ADRC (Han 2009; Gao 2003's bandwidth parameterization).
+
+Each of the six loops, the position axes x, y, z and the attitude angles phi, theta, psi, is
+taken as a second-order plant with one input, y'' = b0 u + f, where f lumps everything the
+model leaves out (external forces and torques, gyroscopic coupling, model error).  Each has
+its own third-order linear extended state observer (ESO) with the states
+(y_hat, y_hat', f_hat)::
+
+    e       = y - y_hat
+    y_hat'  = y_hat' + 3 w_o e              (observer gains 3 w_o, 3 w_o^2, w_o^3: the
+    y_hat'' = f_hat + b0 u + 3 w_o^2 e       error dynamics have all three poles at -w_o)
+    f_hat'  = w_o^3 e
+
+and the control law (a PD on the estimates with the disturbance estimate cancelled)::
+
+    u = (k_p (r - y_hat) + k_d (r' - y_hat') + r'' - f_hat) / b0,   k_p = w_c^2, k_d = 2 w_c,
+
+which with f_hat = f leaves e_r'' + 2 w_c e_r' + w_c^2 e_r = 0: by the separation of observer
+and feedback the linear loop of one axis has the characteristic polynomial
+(s + w_c)^2 (s + w_o)^3.
+
+Outer (position) loop, axis j in x, y, z: u_j is the earth-frame force [N] beyond the model's
+weight, b0 = 1/m (m: the model's mass), f_j [m/s^2] the external force per unit mass (and
+model error).  The law gives the desired accelerations a_j = b0 u_j, which the thrust and the
+attitude targets realize as in :mod:`quadeso.blocks.control.pid`: tilt-compensated thrust
+T = m (a_z + g) / (cos phi cos theta), and roll and pitch targets that point the body z axis
+along a + g e3 at the measured heading, each limited to +-``max_tilt``.
+
+Inner (attitude) loop, angle i in phi, theta, psi: u_i is the torque [N m], b0 = 1/I_i (the
+paper plant's Euler-angle accelerations are the torques over the inertia, plus the gyroscopic
+terms, which f lumps; see :mod:`quadeso.blocks.plant`).  The roll and pitch references are the
+outer loop's targets with zero rate and acceleration; yaw follows the reference's psi, psi'
+and psi''.
+
+ESO input.  Each observer is driven by the input the plant received after the actuators'
+limits (:func:`applied`): the position observers by the acceleration that the limited thrust
+gives along the measured thrust direction, (R e3) T_lim / m - g e3, the attitude observers by
+the limited torques over the inertia.  An input the actuators cut off is then not mistaken for
+a disturbance, and the estimate f_hat does not wind up while the thrust or a torque is at its
+limit.
+
+Defaults, and the rule of each:
+
+* ``position_bandwidth`` w_c = 3 rad/s: the paper's outer loop speed (its state feedback puts
+  all poles at -3, (s + 3)^4; the PID's omega_p is the same);
+* ``attitude_bandwidth`` = 20 rad/s: the separation rule of the PID and SE(3) controllers,
+  the attitude loop several times faster than the position loop;
+* ``position_observer_bandwidth`` and ``attitude_observer_bandwidth``: 5 times the loop's w_c
+  (15 and 100 rad/s), the usual rule of the bandwidth parameterization (observer 3 to 10
+  times faster than the feedback);
+* b0 from the model's mass and inertia (the plant's when ``model`` is None);
+* ``max_tilt`` = 1.2 rad, as the PID and SE(3) (the paper's disturbance needs 50-70 degrees
+  of tilt to be balanced).
+
+Execution: continuous, the observers are integrated with the plant by RK4 (``derivative``);
+sampled at period h, ``advance`` steps them by forward Euler with the measurement and the
+applied input of the sample, as flight code does (stable for w_o h < 2, refused otherwise).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from quadeso import status as st
+from quadeso._jit import jit_inline
+from quadeso.blocks.control.base import ControllerParams
+from quadeso.design import rk4_amplification
+from quadeso.errors import ConfigError
+from quadeso.params import QuadrotorParams
+from quadeso.signal_names import SignalInfo
+from quadeso.validation import check_positive
+
+if TYPE_CHECKING:
+    from quadeso.scenario import Scenario
+
+KIND = "control"
+NAME = "adrc"
+
+LOOPS = ("x", "y", "z", "phi", "theta", "psi")
+"""The six loops, in the order of the state and of the packed gains."""
+N_LOOPS = len(LOOPS)
+_LOOP_UNITS = (("m", "m/s", "m/s^2"),) * 3 + (("rad", "rad/s", "rad/s^2"),) * 3
+
+STATE: tuple[SignalInfo, ...] = tuple(
+    info for name, (u0, u1, u2) in zip(LOOPS, _LOOP_UNITS, strict=True) for info in (
+        SignalInfo(f"{name}_hat", u0, f"ESO estimate of {name}"),
+        SignalInfo(f"{name}_rate_hat", u1, f"ESO estimate of the rate of {name}"),
+        SignalInfo(f"f_{name}_hat", u2, f"ESO estimate of the lumped disturbance f of {name}"),
+    ))
+N_STATE = 3 * N_LOOPS
+
+AUX: tuple[SignalInfo, ...] = (
+    SignalInfo("phi_des", "rad", "roll target of the attitude loop"),
+    SignalInfo("theta_des", "rad", "pitch target of the attitude loop"),
+)
+N_AUX = len(AUX)
+
+V_UNITS = ("m/s^2", "m/s^2", "m/s^2", "rad/s^2")
+"""Unit of v: the outer loop's desired accelerations b0 u, and the yaw loop's."""
+
+MIN_TILT_COSINE = 0.2
+"""The thrust's tilt compensation 1 / (cos phi cos theta) is limited to 1 / this."""
+MIN_VERTICAL_FRACTION = 0.1
+"""a_z + g is kept >= this fraction of g when it sets the attitude targets."""
+OBSERVER_FACTOR = 5.0
+"""Default observer bandwidth over the loop's feedback bandwidth."""
+EULER_STABILITY_LIMIT = 2.0
+"""Forward Euler on an ESO's error dynamics (all poles at -w_o) is stable for w_o h < 2."""
+MAX_BANDWIDTH = 1e100
+"""Largest bandwidth [rad/s] whose gains (up to w^3) are finite numbers."""
+
+DEFAULT_POSITION_BANDWIDTH = 3.0
+DEFAULT_ATTITUDE_BANDWIDTH = 20.0
+
+
+@dataclass(frozen=True, slots=True)
+class LinearADRC(ControllerParams):
+    """Parameters of the cascaded linear ADRC (see the module for the law and the defaults).
+
+    Attributes
+    ----------
+    position_bandwidth : float
+        w_c of the x, y and z loops [rad/s]: k_p = w_c^2, k_d = 2 w_c (default 3, the
+        paper's outer loop speed).
+    position_observer_bandwidth : float
+        w_o of the x, y and z observers [rad/s] (default 15: 5 w_c).
+    attitude_bandwidth : float
+        w_c of the roll, pitch and yaw loops [rad/s] (default 20, as the PID and SE(3)).
+    attitude_observer_bandwidth : float
+        w_o of the roll, pitch and yaw observers [rad/s] (default 100: 5 w_c).
+    max_tilt : float
+        Limit of the roll and pitch targets [rad], in (0, pi/2) (default 1.2).
+    model : QuadrotorParams or None
+        Mass, inertia and gravity that give b0 = 1/m and 1/I and the weight; None means the
+        plant's.
+    """
+
+    MODULE: ClassVar[str] = __name__
+
+    position_bandwidth: float = DEFAULT_POSITION_BANDWIDTH
+    position_observer_bandwidth: float = OBSERVER_FACTOR * DEFAULT_POSITION_BANDWIDTH
+    attitude_bandwidth: float = DEFAULT_ATTITUDE_BANDWIDTH
+    attitude_observer_bandwidth: float = OBSERVER_FACTOR * DEFAULT_ATTITUDE_BANDWIDTH
+    max_tilt: float = 1.2
+    model: QuadrotorParams | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("position_bandwidth", "position_observer_bandwidth", "attitude_bandwidth",
+                     "attitude_observer_bandwidth"):
+            omega = check_positive(f"ADRC {name}", getattr(self, name), unit="rad/s")
+            if omega > MAX_BANDWIDTH:
+                raise ConfigError(f"ADRC {name} = {omega:g} rad/s is too large: its gains (up "
+                                  f"to omega^3) overflow; use at most {MAX_BANDWIDTH:g} rad/s")
+            object.__setattr__(self, name, omega)
+        tilt = check_positive("ADRC max_tilt", self.max_tilt, unit="rad")
+        if tilt >= math.pi / 2:
+            raise ConfigError(f"ADRC max_tilt must be below pi/2 rad, got {self.max_tilt!r}")
+        object.__setattr__(self, "max_tilt", tilt)
+        if self.model is not None and not isinstance(self.model, QuadrotorParams):
+            raise ConfigError(f"ADRC model must be a QuadrotorParams or None, got "
+                              f"{self.model!r}")
+
+    @property
+    def label(self) -> str:
+        """Name in tables and figures."""
+        return "ADRC"
+
+    @property
+    def reference_order(self) -> int:
+        """r, r' and r'' of every axis."""
+        return 2
+
+    def bandwidths(self) -> tuple[tuple[float, float], ...]:
+        """(w_c, w_o) [rad/s] of each loop of :data:`LOOPS`."""
+        pos = (self.position_bandwidth, self.position_observer_bandwidth)
+        att = (self.attitude_bandwidth, self.attitude_observer_bandwidth)
+        return (pos,) * 3 + (att,) * 3
+
+    def pack(self, plant: QuadrotorParams, estimator_axes: tuple[bool, ...]) -> np.ndarray:
+        """The 0-d parameter record."""
+        rec = np.zeros((), dtype=PARAMS_DTYPE)
+        for i, (wc, wo) in enumerate(self.bandwidths()):
+            rec["kp"][i] = wc * wc
+            rec["kd"][i] = 2.0 * wc
+            rec["l"][i] = (3.0 * wo, 3.0 * wo * wo, wo**3)
+        model = plant if self.model is None else self.model
+        rec["mass"], rec["ixx"], rec["iyy"], rec["izz"], rec["gravity"] = (
+            model.mass, model.ixx, model.iyy, model.izz, model.gravity)
+        rec["max_tilt"] = self.max_tilt
+        return rec
+
+    def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
+        """With no model of its own, the controller's mass and inertia are the plant's."""
+        if self.model is None:
+            for name in ("mass", "ixx", "iyy", "izz", "gravity"):
+                records[name] = plant_records[name]
+
+    def initial_state(self, scenario: Scenario) -> np.ndarray:
+        """Each y_hat at the initial position and yaw (level, at rest), rates and f_hat zero."""
+        x0 = np.zeros(N_STATE)
+        for j, value in enumerate(scenario.initial.position):
+            x0[3 * j] = value
+        x0[3 * 5] = scenario.initial.yaw
+        return x0
+
+    def linear_poles(self) -> np.ndarray:
+        """Poles of the six linear loops, (s + w_c)^2 (s + w_o)^3 each [rad/s]."""
+        return np.array([p for wc, wo in self.bandwidths() for p in (-wc,) * 2 + (-wo,) * 3])
+
+    def check(self, scenario: Scenario) -> None:
+        """Refuse an initial thrust and steps at which the loops' discretization is unstable.
+
+        Continuous: an RK4 step at which a pole of :meth:`linear_poles` is unstable.  Sampled:
+        a control period h with w_o h >= 2, where the forward-Euler observer is unstable.
+        """
+        if scenario.initial.thrust is not None:
+            raise ConfigError(f"initial thrust = {scenario.initial.thrust:g} N is the state of "
+                              f"feedback linearization's dynamic extension; the ADRC has none "
+                              f"(it commands the thrust directly); leave the initial thrust "
+                              f"None")
+        h = scenario.sample_period
+        if h is None:
+            poles = self.linear_poles()
+            if np.max(rk4_amplification(poles * scenario.dt)) >= 1.0:
+                raise ConfigError(f"dt = {scenario.dt:g} s is too large for the ADRC loop "
+                                  f"poles {sorted(set(poles.tolist()))} rad/s: RK4 is "
+                                  f"unstable on them")
+            return
+        for name in ("position_observer_bandwidth", "attitude_observer_bandwidth"):
+            omega = getattr(self, name)
+            if omega * h >= EULER_STABILITY_LIMIT:
+                raise ConfigError(
+                    f"control period {h:g} s is too long for the forward-Euler ADRC observer "
+                    f"with {name} = {omega:g} rad/s: w_o*h = {omega * h:.4g}, and Euler is "
+                    f"unstable on the observer's error dynamics from w_o*h = "
+                    f"{EULER_STABILITY_LIMIT:g}; use a control rate above "
+                    f"{omega / EULER_STABILITY_LIMIT:.4g} Hz or a smaller {name}")
+
+
+PARAMS_DTYPE = np.dtype([
+    ("kp", "f8", (N_LOOPS,)),        # w_c^2 [1/s^2]
+    ("kd", "f8", (N_LOOPS,)),        # 2 w_c [1/s]
+    ("l", "f8", (N_LOOPS, 3)),       # ESO gains 3 w_o [1/s], 3 w_o^2 [1/s^2], w_o^3 [1/s^3]
+    ("mass", "f8"), ("ixx", "f8"), ("iyy", "f8"), ("izz", "f8"), ("gravity", "f8"),
+    ("max_tilt", "f8"),              # [rad]
+])
+
+WORK_DTYPE = np.dtype([
+    ("y", "f8", (N_LOOPS,)),         # measured outputs of the last output()
+    ("r3", "f8", (3,)),              # measured thrust direction R e3
+    ("b0u", "f8", (N_LOOPS,)),       # b0 times the applied input, from applied()
+    ("deriv", "f8", (N_STATE,)),     # scratch of advance()
+])
+
+
+@jit_inline
+def init_work(p, w) -> None:
+    """Prepare the zeroed scratch record ``w`` of WORK_DTYPE for a run (nothing to do)."""
+
+
+@jit_inline
+def _clip(value: float, limit: float) -> float:
+    return max(-limit, min(limit, value))
+
+
+@jit_inline
+def _law(xc: np.ndarray, i: int, r: float, dr: float, ddr: float, p) -> float:
+    """b0 u of loop ``i``: k_p (r - y_hat) + k_d (r' - y_hat') + r'' - f_hat."""
+    b = 3 * i
+    return p["kp"][i] * (r - xc[b]) + p["kd"][i] * (dr - xc[b + 1]) + ddr - xc[b + 2]
+
+
+@jit_inline
+def output(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np.ndarray,
+           w_hat: np.ndarray, d_hat: np.ndarray, has: np.ndarray, ref: np.ndarray,
+           v_dist: np.ndarray, p, work, cmd: np.ndarray, v: np.ndarray, aux: np.ndarray) -> int:
+    """Position ADRC, thrust and attitude targets, attitude ADRC (same interface as ``dfl``).
+
+    Parameters
+    ----------
+    xc : ndarray (18,)
+        The six observers' (y_hat, y_hat', f_hat), in the order of :data:`LOOPS`.
+    xm : ndarray (12,)
+        Measured plant state; only the positions and angles are read.
+    att : ndarray (6,)
+        sin and cos of the measured phi, theta, psi.
+    ref : ndarray (4, 5)
+        R_j^(k), k = 0, 1, 2 read.
+    cmd : ndarray (4,)
+        Overwritten: thrust [N] and torques [N m].
+    v : ndarray (4,)
+        Overwritten: desired accelerations of x, y, z [m/s^2] and of psi [rad/s^2].
+    aux : ndarray (2,)
+        Overwritten: roll and pitch targets [rad].
+    """
+    y = work["y"]
+    for j in range(3):
+        y[j] = xm[2 * j]
+    y[3], y[4], y[5] = xm[6], xm[8], xm[10]
+    sf, cf, st_, ct, sp, cp = att[0], att[1], att[2], att[3], att[4], att[5]
+    r3 = work["r3"]
+    r3[0] = cf * st_ * cp + sf * sp
+    r3[1] = cf * st_ * sp - sf * cp
+    r3[2] = cf * ct
+    for j in range(3):
+        v[j] = _law(xc, j, ref[j, 0], ref[j, 1], ref[j, 2], p)
+    g = p["gravity"]
+    cmd[0] = p["mass"] * (v[2] + g) / max(cf * ct, MIN_TILT_COSINE)
+    fz = max(v[2] + g, MIN_VERTICAL_FRACTION * g)
+    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + fz * fz)
+    theta_des = _clip(math.atan2(v[0] * cp + v[1] * sp, fz), p["max_tilt"])
+    phi_des = _clip(math.asin((v[0] * sp - v[1] * cp) / norm), p["max_tilt"])
+    aux[0] = phi_des
+    aux[1] = theta_des
+    cmd[1] = p["ixx"] * _law(xc, 3, phi_des, 0.0, 0.0, p)
+    cmd[2] = p["iyy"] * _law(xc, 4, theta_des, 0.0, 0.0, p)
+    v[3] = _law(xc, 5, ref[3, 0], ref[3, 1], ref[3, 2], p)
+    cmd[3] = p["izz"] * v[3]
+    return st.OK
+
+
+@jit_inline
+def applied(xc: np.ndarray, cmd: np.ndarray, u_lim: np.ndarray, v: np.ndarray, p, work,
+            v_app: np.ndarray) -> None:
+    """Keep b0 u of the limited command for the observers; v_app = v (no estimator reads it).
+
+    Position: the acceleration (R e3) T_lim / m - g e3 of the limited thrust along the
+    measured thrust direction; attitude: the limited torques over the inertia.
+    """
+    b0u = work["b0u"]
+    r3 = work["r3"]
+    m = p["mass"]
+    for j in range(3):
+        b0u[j] = r3[j] * u_lim[0] / m
+    b0u[2] -= p["gravity"]
+    b0u[3] = u_lim[1] / p["ixx"]
+    b0u[4] = u_lim[2] / p["iyy"]
+    b0u[5] = u_lim[3] / p["izz"]
+    for j in range(4):
+        v_app[j] = v[j]
+
+
+@jit_inline
+def derivative(xc: np.ndarray, p, work, dxc: np.ndarray) -> None:
+    """Write the six ESOs' rates into ``dxc`` (18,).
+
+    The outputs are those of the last :func:`output`, the inputs those of the last
+    :func:`applied`.
+    """
+    y = work["y"]
+    b0u = work["b0u"]
+    gain = p["l"]
+    for i in range(N_LOOPS):
+        b = 3 * i
+        e = y[i] - xc[b]
+        dxc[b] = xc[b + 1] + gain[i, 0] * e
+        dxc[b + 1] = xc[b + 2] + b0u[i] + gain[i, 1] * e
+        dxc[b + 2] = gain[i, 2] * e
+
+
+@jit_inline
+def advance(xc: np.ndarray, p, work, h: float) -> None:
+    """The observers one sample period ``h`` later by forward Euler (y and u of the sample)."""
+    deriv = work["deriv"]
+    derivative(xc, p, work, deriv)
+    for i in range(N_STATE):
+        xc[i] += h * deriv[i]
