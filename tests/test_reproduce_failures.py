@@ -142,9 +142,9 @@ def test_both_succeeding_still_gives_the_reduction(hover_ok):
     assert "-" not in table_rows(rep.format_tables(), "Reduction")[0].split()
 
 
-def test_write_outputs_of_failed_runs_writes_only_tables_json(singular, tmp_path):
+def test_write_outputs_of_failed_runs_writes_only_the_tables(singular, tmp_path):
     paths = write_outputs(singular, tmp_path)
-    assert paths == [tmp_path / "tables.json"]
+    assert paths == [tmp_path / "tables.json", tmp_path / "tables.md"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tables.json", "tables.md"]
     data = json.loads((tmp_path / "tables.json").read_text(), parse_constant=_strict)
     assert data["hover"]["SF"]["x"] is None
@@ -155,7 +155,8 @@ def test_write_outputs_leaves_failed_runs_out_of_the_figures(mixed, tmp_path):
     names = sorted(p.name for p in paths)
     # the diverged run recorded 14 samples: its CSV shows how it failed; it is in no figure,
     # so the ESO figure (SF-ESO only) is not written, and there was no circle run
-    assert names == ["fig2_hover.png", "hover_sf-eso.csv", "hover_sf.csv", "tables.json"]
+    assert names == ["fig2_hover.png", "hover_sf-eso.csv", "hover_sf.csv", "tables.json",
+                     "tables.md"]
     assert sorted(p.name for p in tmp_path.iterdir()) == names
     rows = csv_table_lines((tmp_path / "hover_sf-eso.csv").read_text())
     assert len(rows) == 1 + 14

@@ -48,11 +48,9 @@ _STATUS_OF_CODE = {
 }
 
 _REASON = {
-    Status.SINGULAR_THRUST: ("the decoupling matrix Delta is singular: thrust zeta reached "
-                             "zero (or stepped through it), so the inner loop (10) cannot be "
-                             "inverted"),
+    Status.SINGULAR_THRUST: ("the decoupling matrix Delta is singular: thrust zeta is "
+                             "(numerically) zero, so the inner loop (10) cannot be inverted"),
     Status.SINGULAR_ROLL: ("the decoupling matrix Delta is singular: roll phi reached +-pi/2 "
-                           "or stepped through it, the craft is flipping over "
                            "(det Delta = zeta^2 cos(phi) / (m^3 Ix Iy Iz))"),
     Status.DIVERGED: (f"the closed loop diverged: a position exceeded {POSITION_LIMIT:g} m or "
                       f"an attitude rate {RATE_LIMIT:g} rad/s"),
