@@ -39,12 +39,12 @@ subsystems (x, x', theta, theta'; tau_theta), (y, y', phi, phi'; tau_phi), (z, z
 (psi, psi'; tau_psi), and K with it (python-control's cross terms are rounding, ~1e-15).  So
 the roll and pitch rows read tau = -k_a (angle - angle_t) - k_r (rate - rate_ref) with the
 attitude target angle_t = angle_ref - (the row's other terms) / k_a, which is the LQR law
-exactly; the target is limited to +-``max_tilt`` (the paper's hover needs about 60 deg of tilt
-against its disturbance, and its 1.4 m and 5 m initial position errors would ask for more than
-90 deg).  The thrust is not commanded below zero (rotors do not pull), and tilt compensation
-(default on) divides it by cos phi cos theta (at least :data:`MIN_TILT_COSINE`), as flight
-code does; both act only away from hover (the compensation at second order in the angles),
-so the linearization and its LQR are unchanged.
+exactly; the target is limited to +-``max_tilt`` (the paper's disturbance needs about 60 deg
+of tilt, and the hover's 1.4 m and the circle's 5 m initial horizontal errors would ask for
+more than 90 deg).  The thrust is not commanded below zero (rotors do not pull), and tilt
+compensation (default on) divides it by cos phi cos theta (at least :data:`MIN_TILT_COSINE`),
+as flight code does; both act only away from hover (the compensation at second order in the
+angles), so the linearization and its LQR are unchanged.
 
 The controller has no state of its own and reads no estimator.
 """
