@@ -176,3 +176,33 @@ def test_realistic_preset_builds_and_its_sampled_linear_loop_is_stable():
     # the same check refuses a control rate at which the sampled loop is unstable
     with pytest.raises(ConfigError, match="too long for the LQR poles"):
         experiment_config("hover", "lqr", execution="sampled", control_rate=2.0, dt=0.005)
+
+
+@pytest.mark.parametrize("measured", [False, True])
+def test_heading_frame_is_the_reference_yaw_or_the_measured_one(measured):
+    """At psi = pi/2 with x 1 cm beyond its reference: x'' = g phi there, so the linearization at
+    the measured heading answers with roll (negative), the one at the reference's yaw 0 with
+    pitch (negative), each as the heading-frame gain of K."""
+    from quadeso.blocks.control import lqr
+
+    ctrl = HoverLQR(measured_heading=measured)
+    p = ctrl.pack(P, (False,) * 4).reshape(1)[0]
+    work = np.zeros(1, dtype=lqr.WORK_DTYPE)[0]
+    xm = np.zeros(12)
+    xm[0], xm[10] = 0.01, np.pi / 2
+    ref = np.zeros((4, 5))  # at rest at the origin, yaw 0
+    att = np.zeros(6)
+    plant.attitude(xm, att)
+    cmd, v, aux = np.zeros(4), np.zeros(4), np.zeros(lqr.N_AUX)
+    lqr.output(0.0, np.zeros(0), xm, att, np.zeros(8), np.zeros((4, 4)), np.zeros(4),
+               np.zeros(4), ref, np.zeros(4), p, work, cmd, v, aux)
+    k = ctrl.design(P).gain
+    yaw_part = -k[:, 10] * xm[10]
+    if measured:  # the x error is the heading frame's -y error: the roll row's y gain
+        np.testing.assert_allclose(cmd[1:], np.array([-k[1, 2] * -0.01, 0.0, 0.0]) + yaw_part[1:],
+                                   atol=1e-15)
+        assert cmd[1] < 0
+    else:
+        np.testing.assert_allclose(cmd[1:], np.array([0.0, -k[2, 0] * 0.01, 0.0]) + yaw_part[1:],
+                                   atol=1e-15)
+        assert cmd[2] < 0
