@@ -68,7 +68,7 @@ _LQR_OPTIONS = ("state_weights", "input_weights", "feedforward", "tilt_compensat
 _SE3_OPTIONS = ("position_gain", "velocity_gain", "attitude_gain", "rate_gain", "max_tilt",
                 "torque_model", "model")
 _ADRC_OPTIONS = ("position_bandwidth", "position_observer_bandwidth", "attitude_bandwidth",
-                 "attitude_observer_bandwidth", "max_tilt", "model")
+                 "attitude_observer_bandwidth", "max_tilt", "actuator_lag", "model")
 
 CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
     ControllerPreset("sf", "dynamic feedback linearization with state feedback (27)",

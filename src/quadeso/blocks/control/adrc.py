@@ -32,12 +32,18 @@ terms, which f lumps; see :mod:`quadeso.blocks.plant`).  The roll and pitch refe
 outer loop's targets with zero rate and acceleration; yaw follows the reference's psi, psi'
 and psi''.
 
-ESO input.  Each observer is driven by the input the plant received after the actuators'
-limits (:func:`applied`): the position observers by the acceleration that the limited thrust
-gives along the measured thrust direction, (R e3) T_lim / m - g e3, the attitude observers by
-the limited torques over the inertia.  An input the actuators cut off is then not mistaken for
-a disturbance, and the estimate f_hat does not wind up while the thrust or a torque is at its
-limit.
+ESO input.  Each observer is driven by b0 u of the command after the actuators' limits
+(:func:`applied`): the position observers by the acceleration that the limited thrust gives
+along the measured thrust direction, (R e3) T_lim / m - g e3, the attitude observers by the
+limited torques over the inertia; an input the actuators cut off is then not mistaken for a
+disturbance, and f_hat does not wind up while the thrust or a torque is at its limit.  That
+input passes through a first-order model of the motors' lag, u_m' = (b0 u - u_m) /
+``actuator_lag``, before it enters the observers (u_m = b0 u at once when the lag is 0).  The
+model matters: with an unmodelled first-order lag tau in the plant's input, the observer takes
+the lag's effect b0 (u_applied - u) for a disturbance and cancels it, and the linear attitude
+loop (w_c = 20, w_o = 100 rad/s) with tau = 30 ms is unstable (poles at 3.7 +- 37 j rad/s);
+with the lag modelled, its slowest damping is 0.32, and 0.28 when the plant has no lag at all
+(the model's lag then is the mismatch).  A test computes these.
 
 Defaults, and the rule of each:
 
@@ -50,11 +56,15 @@ Defaults, and the rule of each:
   times faster than the feedback);
 * b0 from the model's mass and inertia (the plant's when ``model`` is None);
 * ``max_tilt`` = 1.2 rad, as the PID and SE(3) (the paper's disturbance needs 50-70 degrees
-  of tilt to be balanced).
+  of tilt to be balanced);
+* ``actuator_lag`` = 0.03 s: the motor time constant of quadeso's reference rotors
+  (:func:`quadeso.actuators.reference_rotors`, the realistic conditions' actuators).
 
-Execution: continuous, the observers are integrated with the plant by RK4 (``derivative``);
-sampled at period h, ``advance`` steps them by forward Euler with the measurement and the
-applied input of the sample, as flight code does (stable for w_o h < 2, refused otherwise).
+Execution: continuous, the observers and the lag model are integrated with the plant by RK4
+(``derivative``); sampled at period h, ``advance`` steps the observers by forward Euler with
+the measurement and the lag model's output of the sample, as flight code does (stable for
+w_o h < 2, refused otherwise), and the lag model exactly with b0 u held,
+u_m += (1 - exp(-h / lag)) (b0 u - u_m).
 """
 
 from __future__ import annotations
@@ -67,12 +77,13 @@ import numpy as np
 
 from quadeso import status as st
 from quadeso._jit import jit_inline
+from quadeso.actuators import reference_rotors
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
 from quadeso.signal_names import SignalInfo
-from quadeso.validation import check_positive
+from quadeso.validation import check_nonnegative, check_positive
 
 if TYPE_CHECKING:
     from quadeso.scenario import Scenario
@@ -90,8 +101,13 @@ STATE: tuple[SignalInfo, ...] = tuple(
         SignalInfo(f"{name}_hat", u0, f"ESO estimate of {name}"),
         SignalInfo(f"{name}_rate_hat", u1, f"ESO estimate of the rate of {name}"),
         SignalInfo(f"f_{name}_hat", u2, f"ESO estimate of the lumped disturbance f of {name}"),
-    ))
-N_STATE = 3 * N_LOOPS
+    )) + tuple(
+    SignalInfo(f"u_{name}_model", units[2], f"b0 u of {name} through the actuator lag model, "
+               f"the observer's input (unused when the lag is 0)")
+    for name, units in zip(LOOPS, _LOOP_UNITS, strict=True))
+N_STATE = 4 * N_LOOPS
+OM = 3 * N_LOOPS
+"""Offset of the lag model's states u_m in the state."""
 
 AUX: tuple[SignalInfo, ...] = (
     SignalInfo("phi_des", "rad", "roll target of the attitude loop"),
@@ -115,6 +131,8 @@ MAX_BANDWIDTH = 1e100
 
 DEFAULT_POSITION_BANDWIDTH = 3.0
 DEFAULT_ATTITUDE_BANDWIDTH = 20.0
+DEFAULT_ACTUATOR_LAG = reference_rotors().time_constant
+"""0.03 s: the motor time constant of the reference rotors."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,6 +152,9 @@ class LinearADRC(ControllerParams):
         w_o of the roll, pitch and yaw observers [rad/s] (default 100: 5 w_c).
     max_tilt : float
         Limit of the roll and pitch targets [rad], in (0, pi/2) (default 1.2).
+    actuator_lag : float
+        Time constant [s] of the first-order model of the actuators' lag that the observers'
+        input passes through, >= 0 (default 0.03, the reference rotors'; 0: no model).
     model : QuadrotorParams or None
         Mass, inertia and gravity that give b0 = 1/m and 1/I and the weight; None means the
         plant's.
@@ -146,6 +167,7 @@ class LinearADRC(ControllerParams):
     attitude_bandwidth: float = DEFAULT_ATTITUDE_BANDWIDTH
     attitude_observer_bandwidth: float = OBSERVER_FACTOR * DEFAULT_ATTITUDE_BANDWIDTH
     max_tilt: float = 1.2
+    actuator_lag: float = DEFAULT_ACTUATOR_LAG
     model: QuadrotorParams | None = None
 
     def __post_init__(self) -> None:
@@ -160,6 +182,8 @@ class LinearADRC(ControllerParams):
         if tilt >= math.pi / 2:
             raise ConfigError(f"ADRC max_tilt must be below pi/2 rad, got {self.max_tilt!r}")
         object.__setattr__(self, "max_tilt", tilt)
+        object.__setattr__(self, "actuator_lag", check_nonnegative(
+            "ADRC actuator_lag", self.actuator_lag, unit="s"))
         if self.model is not None and not isinstance(self.model, QuadrotorParams):
             raise ConfigError(f"ADRC model must be a QuadrotorParams or None, got "
                               f"{self.model!r}")
@@ -191,6 +215,7 @@ class LinearADRC(ControllerParams):
         rec["mass"], rec["ixx"], rec["iyy"], rec["izz"], rec["gravity"] = (
             model.mass, model.ixx, model.iyy, model.izz, model.gravity)
         rec["max_tilt"] = self.max_tilt
+        rec["lag"] = self.actuator_lag
         return rec
 
     def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
@@ -200,7 +225,11 @@ class LinearADRC(ControllerParams):
                 records[name] = plant_records[name]
 
     def initial_state(self, scenario: Scenario) -> np.ndarray:
-        """Each y_hat at the initial position and yaw (level, at rest), rates and f_hat zero."""
+        """The state at t = 0: level and at rest at the initial position and yaw.
+
+        Each y_hat at the initial position and yaw; rates, f_hat and the lag model (b0 u at
+        hover: zero) zero.
+        """
         x0 = np.zeros(N_STATE)
         for j, value in enumerate(scenario.initial.position):
             x0[3 * j] = value
@@ -247,6 +276,7 @@ PARAMS_DTYPE = np.dtype([
     ("l", "f8", (N_LOOPS, 3)),       # ESO gains 3 w_o [1/s], 3 w_o^2 [1/s^2], w_o^3 [1/s^3]
     ("mass", "f8"), ("ixx", "f8"), ("iyy", "f8"), ("izz", "f8"), ("gravity", "f8"),
     ("max_tilt", "f8"),              # [rad]
+    ("lag", "f8"),                   # actuator lag model [s]
 ])
 
 WORK_DTYPE = np.dtype([
@@ -354,18 +384,31 @@ def derivative(xc: np.ndarray, p, work, dxc: np.ndarray) -> None:
     y = work["y"]
     b0u = work["b0u"]
     gain = p["l"]
+    lag = p["lag"]
     for i in range(N_LOOPS):
         b = 3 * i
         e = y[i] - xc[b]
+        u = xc[OM + i] if lag > 0.0 else b0u[i]
         dxc[b] = xc[b + 1] + gain[i, 0] * e
-        dxc[b + 1] = xc[b + 2] + b0u[i] + gain[i, 1] * e
+        dxc[b + 1] = xc[b + 2] + u + gain[i, 1] * e
         dxc[b + 2] = gain[i, 2] * e
+        dxc[OM + i] = (b0u[i] - xc[OM + i]) / lag if lag > 0.0 else 0.0
 
 
 @jit_inline
 def advance(xc: np.ndarray, p, work, h: float) -> None:
-    """The observers one sample period ``h`` later by forward Euler (y and u of the sample)."""
+    """The state one sample period ``h`` later.
+
+    Observers by forward Euler (y and u_m of the sample), the lag model exactly with b0 u
+    held.
+    """
     deriv = work["deriv"]
     derivative(xc, p, work, deriv)
-    for i in range(N_STATE):
+    for i in range(OM):
         xc[i] += h * deriv[i]
+    lag = p["lag"]
+    if lag > 0.0:
+        step = 1.0 - math.exp(-h / lag)
+        b0u = work["b0u"]
+        for i in range(N_LOOPS):
+            xc[OM + i] += step * (b0u[i] - xc[OM + i])
