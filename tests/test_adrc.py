@@ -264,6 +264,18 @@ def test_flies_the_papers_runs(experiment):
     assert np.sqrt(np.mean(err**2)) < 0.25 * np.sqrt(np.mean(f_true**2))
 
 
+def test_the_yaw_loop_of_the_papers_hover_is_the_linear_loop():
+    """On the paper plant (I_x = I_y, no yaw torque) yaw is y'' = u / I_z exactly, so with no
+    lag model its IAE from pi/2 is that of (s + w_c)^2: 2 e0 / w_c; the lag model (the plant
+    has no lag here) costs 1.3e-4 of it."""
+    closed_form = 2 * (np.pi / 2) / LinearADRC().attitude_bandwidth
+    for lag, rtol in ((0.0, 1e-12), (0.03, 2e-4)):
+        r = simulate(experiment_config("hover", "adrc", actuator_lag=lag, duration=20.0))
+        assert r.ok
+        assert r.metrics.iae["psi"] == pytest.approx(closed_form, rel=rtol)
+    assert r.metrics.iae["psi"] != pytest.approx(closed_form, rel=1e-5)
+
+
 def test_flies_the_realistic_preset():
     sc = experiment_config("hover", "adrc", conditions="realistic", duration=10.0)
     r = simulate(dataclasses.replace(sc, record_every=10))
