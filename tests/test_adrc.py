@@ -305,6 +305,11 @@ def test_steps_where_the_discretization_is_unstable_are_refused():
     experiment_config("hover", "adrc", execution="sampled", control_rate=60.0)
     with pytest.raises(ConfigError, match="RK4 is unstable"):
         experiment_config("hover", "adrc", dt=0.04)
+    # the lag model's pole -1/lag: 0.005 s / 0.0015 s = 3.3 > 2.785
+    with pytest.raises(ConfigError, match=r"actuator_lag = 0.0015 s.*use dt < 0.004178 s"):
+        experiment_config("hover", "adrc", actuator_lag=0.0015)
+    experiment_config("hover", "adrc", actuator_lag=0.0015, execution="sampled",
+                      control_rate=500.0)
     with pytest.raises(ConfigError, match="initial thrust"):
         experiment_config("hover", "adrc", initial=dataclasses.replace(
             experiment_config("hover", "adrc").initial, thrust=5.0))

@@ -79,6 +79,7 @@ from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.actuators import reference_rotors
 from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.estimation import RK4_REAL_STABILITY_LIMIT
 from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
@@ -243,8 +244,9 @@ class LinearADRC(ControllerParams):
     def check(self, scenario: Scenario) -> None:
         """Refuse an initial thrust and steps at which the loops' discretization is unstable.
 
-        Continuous: an RK4 step at which a pole of :meth:`linear_poles` is unstable.  Sampled:
-        a control period h with w_o h >= 2, where the forward-Euler observer is unstable.
+        Continuous: an RK4 step at which a pole of :meth:`linear_poles` or the lag model's
+        -1/lag is unstable.  Sampled: a control period h with w_o h >= 2, where the
+        forward-Euler observer is unstable (the lag model's exact step is always stable).
         """
         if scenario.initial.thrust is not None:
             raise ConfigError(f"initial thrust = {scenario.initial.thrust:g} N is the state of "
@@ -258,6 +260,12 @@ class LinearADRC(ControllerParams):
                 raise ConfigError(f"dt = {scenario.dt:g} s is too large for the ADRC loop "
                                   f"poles {sorted(set(poles.tolist()))} rad/s: RK4 is "
                                   f"unstable on them")
+            lag = self.actuator_lag
+            if lag > 0.0 and rk4_amplification(np.array([-scenario.dt / lag]))[0] >= 1.0:
+                raise ConfigError(f"dt = {scenario.dt:g} s is too large for the ADRC "
+                                  f"actuator_lag = {lag:g} s: RK4 is unstable on its pole "
+                                  f"-1/lag beyond dt = {RK4_REAL_STABILITY_LIMIT:.4f} lag; "
+                                  f"use dt < {RK4_REAL_STABILITY_LIMIT * lag:.4g} s")
             return
         for name in ("position_observer_bandwidth", "attitude_observer_bandwidth"):
             omega = getattr(self, name)
