@@ -746,7 +746,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         import csv
         import io
 
-        from quadeso.plots import save, time_response
+        from quadeso.plots import ZOOM_SECONDS, save, time_response
 
         header, table = flat_rows(rows)
         buf = io.StringIO()
@@ -759,8 +759,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         for case, by in results.items():
             good = {r.label: r for r in by.values() if r.ok}
             if good:
-                save(time_response(good, f"{case}: every controller that finished"),
-                     out / f"{case.replace(':', '_')}_time.png")
+                save(time_response(good, f"{case}: every controller that finished",
+                                   zoom=ZOOM_SECONDS), out / f"{case.replace(':', '_')}_time.png")
         print(f"wrote compare.md, compare.csv, compare.json and the figures to {args.out}/")
     return code
 
