@@ -78,7 +78,9 @@ import numpy as np
 from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.actuators import reference_rotors
+from quadeso.blocks.control import common
 from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.control.common import clip as _clip
 from quadeso.blocks.estimation import RK4_REAL_STABILITY_LIMIT
 from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
@@ -296,16 +298,6 @@ WORK_DTYPE = np.dtype([
 
 
 @jit_inline
-def init_work(p, w) -> None:
-    """Prepare the zeroed scratch record ``w`` of WORK_DTYPE for a run (nothing to do)."""
-
-
-@jit_inline
-def _clip(value: float, limit: float) -> float:
-    return max(-limit, min(limit, value))
-
-
-@jit_inline
 def _law(xc: np.ndarray, i: int, r: float, dr: float, ddr: float, p) -> float:
     """b0 u of loop ``i``: k_p (r - y_hat) + k_d (r' - y_hat') + r'' - f_hat."""
     b = 3 * i
@@ -420,3 +412,7 @@ def advance(xc: np.ndarray, p, work, h: float) -> None:
         b0u = work["b0u"]
         for i in range(N_LOOPS):
             xc[OM + i] += step * (b0u[i] - xc[OM + i])
+
+
+# Interface functions this controller shares with others (the loop calls them by name).
+init_work = common.init_nothing

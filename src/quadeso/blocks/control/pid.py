@@ -37,7 +37,9 @@ import numpy as np
 
 from quadeso import status as st
 from quadeso._jit import jit_inline
+from quadeso.blocks.control import common
 from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.control.common import clip as _clip
 from quadeso.blocks.estimation import RK4_REAL_STABILITY_LIMIT
 from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
@@ -199,16 +201,6 @@ WORK_DTYPE = np.dtype([("error", "f8", (3,))])
 
 
 @jit_inline
-def init_work(p, w) -> None:
-    """Prepare the zeroed scratch record ``w`` of WORK_DTYPE for a run (nothing to do)."""
-
-
-@jit_inline
-def _clip(value: float, limit: float) -> float:
-    return max(-limit, min(limit, value))
-
-
-@jit_inline
 def output(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np.ndarray,
            w_hat: np.ndarray, d_hat: np.ndarray, has: np.ndarray, ref: np.ndarray,
            v_dist: np.ndarray, p, work, cmd: np.ndarray, v: np.ndarray, aux: np.ndarray) -> int:
@@ -253,14 +245,6 @@ def output(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np
 
 
 @jit_inline
-def applied(xc: np.ndarray, cmd: np.ndarray, u_lim: np.ndarray, v: np.ndarray, p, work,
-            v_app: np.ndarray) -> None:
-    """The input that the limited command gives, for an observer: v (the PID reads none)."""
-    for j in range(4):
-        v_app[j] = v[j]
-
-
-@jit_inline
 def derivative(xc: np.ndarray, p, work, dxc: np.ndarray) -> None:
     """Rates of the integrators: the position errors of the last :func:`output`."""
     err = work["error"]
@@ -274,3 +258,8 @@ def advance(xc: np.ndarray, p, work, h: float) -> None:
     err = work["error"]
     for j in range(3):
         xc[j] += h * err[j]
+
+
+# Interface functions this controller shares with others (the loop calls them by name).
+init_work = common.init_nothing
+applied = common.applied_as_commanded

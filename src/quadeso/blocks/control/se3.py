@@ -73,6 +73,7 @@ import numpy as np
 
 from quadeso import status as st
 from quadeso._jit import jit_inline
+from quadeso.blocks.control import common
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
@@ -268,11 +269,6 @@ WORK_DTYPE = np.dtype([
 
 
 @jit_inline
-def init_work(p, w) -> None:
-    """Prepare the zeroed scratch record ``w`` of WORK_DTYPE for a run (nothing to do)."""
-
-
-@jit_inline
 def rotation_into(sf: float, cf: float, st_: float, ct: float, sp: float, cp: float,
                   r: np.ndarray) -> None:
     """Write R = Rz(psi) Ry(theta) Rx(phi) (body -> earth) into ``r`` (3, 3).
@@ -414,19 +410,8 @@ def output(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np
     return st.OK
 
 
-@jit_inline
-def applied(xc: np.ndarray, cmd: np.ndarray, u_lim: np.ndarray, v: np.ndarray, p, work,
-            v_app: np.ndarray) -> None:
-    """The input that the limited command gives, for an observer: v (SE3 reads none)."""
-    for j in range(4):
-        v_app[j] = v[j]
-
-
-@jit_inline
-def derivative(xc: np.ndarray, p, work, dxc: np.ndarray) -> None:
-    """No state: nothing to write."""
-
-
-@jit_inline
-def advance(xc: np.ndarray, p, work, h: float) -> None:
-    """No state: nothing to advance."""
+# Interface functions this controller shares with others (the loop calls them by name).
+init_work = common.init_nothing
+applied = common.applied_as_commanded
+derivative = common.no_state_derivative
+advance = common.no_state_advance
