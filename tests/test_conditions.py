@@ -436,3 +436,53 @@ def test_turbulence_same_seed_same_series_single_and_batched():
     for i, single in enumerate((a, c)):
         for axis, value in single.metrics.iae.items():
             assert out.metrics(i).iae[axis] == pytest.approx(value, rel=1e-12, abs=1e-15)
+
+
+# -- Han's nonlinear ESO ----------------------------------------------------------------------
+
+
+def test_fal_is_linear_inside_delta_and_grows_like_a_power_beyond():
+    delta = 0.01
+    for alpha in (1.0, 0.5, 0.25):
+        assert estimation.fal(0.004, alpha, delta) == 0.004
+        assert estimation.fal(-delta, alpha, delta) == pytest.approx(-delta, rel=1e-15)
+        e = 0.64
+        assert estimation.fal(e, alpha, delta) == pytest.approx(
+            delta ** (1 - alpha) * e**alpha, rel=1e-14)
+        assert estimation.fal(-e, alpha, delta) == -estimation.fal(e, alpha, delta)
+    # beyond delta, a smaller exponent gives a smaller correction than the linear one
+    assert estimation.fal(0.5, 0.25, delta) < estimation.fal(0.5, 0.5, delta) < 0.5
+
+
+def offset_start(eso: EsoSettings, duration: float = 50.0):
+    return simulate(experiment_config("hover", "sf-eso", estimator=eso, duration=duration,
+                                      initial=InitialCondition(position=(0.5, 0.0, 0.0))))
+
+
+def test_fal_with_a_wide_linear_zone_is_the_linear_eso():
+    linear = offset_start(EsoSettings(), duration=0.15)
+    wide = offset_start(EsoSettings(correction="fal", fal_delta=1e6), duration=0.15)
+    np.testing.assert_allclose(wide.states, linear.states, rtol=1e-12, atol=1e-12)
+
+
+def test_fal_tempers_the_peaking_of_a_start_from_zero():
+    # From x = 0.5 m with the ESO started at zero the linear ESO's estimate peaks at about
+    # 1.5e6 m/s^4 and the craft flips; Han's correction (delta = 1 cm) flies it.
+    linear = offset_start(EsoSettings())
+    neso = offset_start(EsoSettings(correction="fal"))
+    assert linear.status is Status.FLIPPED
+    assert neso.status is Status.OK
+    early = neso.t <= 1.0
+    assert (np.abs(neso.signals["estimation.d_hat_x"][early]).max()
+            < 0.2 * np.abs(linear.signals["estimation.d_hat_x"]).max())
+
+
+@pytest.mark.parametrize(("kwargs", "needle"), [
+    ({"correction": "fal", "discretization": "zoh"}, "nonlinear"),
+    ({"correction": "fal", "multirate": "predict"}, "nonlinear"),
+    ({"fal_alpha": 1.5}, "fal_alpha must be in"),
+    ({"fal_delta": 0.0}, "fal_delta"),
+])
+def test_fal_options_are_checked(kwargs, needle):
+    with pytest.raises(ConfigError, match=needle):
+        EsoSettings(**kwargs)

@@ -182,6 +182,7 @@ STARTUP_REMEDIES: dict[str, dict] = {
     "measurement": {"init": EsoInit.MEASUREMENT},
     "ramp 0.5 s from 10 %": {"ramp_time": 0.5, "ramp_start": 0.1},
     "d_limit 50 m/s^4": {"d_limit": 50.0},
+    "Han's fal, delta 1 cm": {"correction": "fal", "fal_delta": 0.01},
 }
 """ESO start-up remedies :func:`startup_remedies` compares (options of EsoSettings)."""
 

@@ -74,6 +74,17 @@ class MultiRate(StrEnum):
     that put the error map over one measurement period at exp(-omega H)."""
 
 
+class Correction(StrEnum):
+    """The function of the output error that corrects the estimates."""
+
+    LINEAR = "linear"  #: beta_i e, eqs. (17)-(18)
+    FAL = "fal"
+    """Han's nonlinear ESO: beta_i delta^(1 - alpha_i) fal(e, alpha_i, delta), with
+    fal(e, a, d) = e / d^(1 - a) for |e| <= d and |e|^a sign(e) beyond.  Inside |e| <= delta it
+    is the linear ESO exactly; beyond, the correction grows only like |e|^alpha_i, which
+    tempers the peaking of a large initial error."""
+
+
 class Discretization(StrEnum):
     """How the ESO advances over one sample in sampled execution."""
 
@@ -120,6 +131,13 @@ class EsoSettings:
         Start-up remedy: the disturbance estimate of the translational axes that the
         controller reads is limited to +-d_limit [m/s^4] (the observer's state is not);
         None: no limit.
+    correction : Correction
+        ``linear`` (default, the paper's) or ``fal`` (Han's nonlinear ESO).
+    fal_alpha : float
+        With ``fal``: alpha_i = fal_alpha^(i - 1) for the correction of estimate i = 1..n
+        (Han's 1, 0.5, 0.25 for fal_alpha = 0.5), in (0, 1].
+    fal_delta : float
+        With ``fal``: half-width of the linear zone of fal [m for x, y, z; rad for psi].
     multirate : MultiRate
         Sampled execution with outputs measured below the control rate only (see the
         module): ``hold`` (default) or ``predict``.  ``predict`` is a discrete design of its
@@ -137,6 +155,9 @@ class EsoSettings:
     ramp_start: float = 0.1
     d_limit: float | None = None
     multirate: MultiRate = MultiRate.HOLD
+    correction: Correction = Correction.LINEAR
+    fal_alpha: float = 0.5
+    fal_delta: float = 0.01
 
     def __post_init__(self) -> None:
         # Numbers are stored as Python floats and ints (numpy scalars are welcome).
@@ -152,7 +173,7 @@ class EsoSettings:
                                   f"and {MAX_ORDER}, got {order}")
             object.__setattr__(self, name, order)
         for name, enum in (("init", EsoInit), ("discretization", Discretization),
-                           ("multirate", MultiRate)):
+                           ("multirate", MultiRate), ("correction", Correction)):
             object.__setattr__(self, name, check_enum(f"ESO {name}", getattr(self, name), enum))
         object.__setattr__(self, "ramp_time", check_nonnegative("ESO ramp_time",
                                                                 self.ramp_time, unit="s"))
@@ -167,6 +188,17 @@ class EsoSettings:
         if self.ramp_time > 0 and self.discretization is Discretization.ZOH:
             raise ConfigError("ESO ramp_time changes the gains over time, which the fixed ZOH "
                               "matrices cannot follow; use discretization 'euler'")
+        alpha = check_positive("ESO fal_alpha", self.fal_alpha)
+        if alpha > 1.0:
+            raise ConfigError(f"ESO fal_alpha must be in (0, 1], got {alpha:g}")
+        object.__setattr__(self, "fal_alpha", alpha)
+        object.__setattr__(self, "fal_delta", check_positive("ESO fal_delta", self.fal_delta,
+                                                             unit="m or rad"))
+        if self.correction is Correction.FAL and (self.discretization is Discretization.ZOH
+                                                  or self.multirate is MultiRate.PREDICT):
+            raise ConfigError("ESO correction 'fal' is nonlinear: it runs continuous or with "
+                              "discretization 'euler' and multirate 'hold', not with the "
+                              "linear ZOH matrices or the gains placed for 'predict'")
         if self.ramp_time > 0 and self.multirate is MultiRate.PREDICT:
             raise ConfigError("ESO ramp_time changes the gains over time, which the gains "
                               "placed for multirate 'predict' cannot follow; use multirate "
@@ -202,6 +234,9 @@ PARAMS_DTYPE = np.dtype([
     ("d_limit", "f8", (N_AXES,)),                   # |d_hat| read by the controller (inf: none)
     ("predict", "i8"),                              # 1: multirate predict (sampled)
     ("gain", "f8", (N_AXES, MAX_ORDER)),            # correction at a new measurement (predict)
+    ("fal", "i8"),                                  # 1: Han's fal correction
+    ("alpha", "f8", (MAX_ORDER,)),                  # fal exponents alpha_i
+    ("delta", "f8"),                                # fal linear zone
 ])
 
 WORK_DTYPE = np.dtype([("next", "f8", (MAX_ORDER,)), ("deriv", "f8", (N_STATE,)),
@@ -295,6 +330,9 @@ def pack(settings: EsoSettings | None, sample_period: float | None = None,
     if settings is None:
         return rec
     rec["start_measured"] = int(settings.init is EsoInit.MEASUREMENT)
+    rec["fal"] = int(settings.correction is Correction.FAL)
+    rec["alpha"] = settings.fal_alpha ** np.arange(MAX_ORDER)
+    rec["delta"] = settings.fal_delta
     rec["ramp_time"] = settings.ramp_time
     rec["ramp_start"] = settings.ramp_start
     if settings.d_limit is not None:
@@ -386,6 +424,18 @@ def output(xe: np.ndarray, p, w_hat: np.ndarray, d_hat: np.ndarray, has: np.ndar
 
 
 @jit_inline
+def fal(e: float, alpha: float, delta: float) -> float:
+    """Han's fal(e, alpha, delta) scaled by delta^(1 - alpha).
+
+    e for |e| <= delta, and delta^(1 - alpha) |e|^alpha sign(e) beyond (continuous at
+    |e| = delta).
+    """
+    if abs(e) <= delta:
+        return e
+    return math.copysign(delta ** (1.0 - alpha) * abs(e) ** alpha, e)
+
+
+@jit_inline
 def derivative(t: float, xe: np.ndarray, y: np.ndarray, v: np.ndarray, fresh: np.ndarray, p,
                dxe: np.ndarray) -> None:
     """Write d(x_hat)/dt of (17) at time ``t`` into ``dxe``.
@@ -405,14 +455,17 @@ def derivative(t: float, xe: np.ndarray, y: np.ndarray, v: np.ndarray, fresh: np
             dxe[base + i] = 0.0
         if n > 0:
             innov = (xe[base] - y[j]) * fresh[j]
+            nonlinear = p["fal"] != 0
             scale = 1.0
             for i in range(n - 1):
                 if ramp:
                     scale *= s
-                dxe[base + i] = xe[base + i + 1] - beta[j, i] * scale * innov
+                e = fal(innov, p["alpha"][i], p["delta"]) if nonlinear else innov
+                dxe[base + i] = xe[base + i + 1] - beta[j, i] * scale * e
             if ramp:
                 scale *= s
-            dxe[base + n - 1] = -beta[j, n - 1] * scale * innov
+            e = fal(innov, p["alpha"][n - 1], p["delta"]) if nonlinear else innov
+            dxe[base + n - 1] = -beta[j, n - 1] * scale * e
             dxe[base + RELATIVE_DEGREE[j] - 1] += v[j]
 
 
@@ -488,4 +541,4 @@ def observer_step_error(dt: float, omega: float, name: str) -> str:
             f"(all poles at -omega) beyond omega*dt = {limit:.4f}; use dt < {limit / omega:.4g} s")
 
 
-__all__ = ["Discretization", "EsoInit", "EsoSettings", "MultiRate"]
+__all__ = ["Correction", "Discretization", "EsoInit", "EsoSettings", "MultiRate"]
