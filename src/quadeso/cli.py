@@ -506,20 +506,25 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         paths = [write_timeseries_csv(result, out / f"{stem}.csv")]
         paths += single_run_figures(result, out, stem)
         print(f"wrote {', '.join(p.name for p in paths)} to {args.out}/")
-    if args.json:
+    return _finish_run("simulate", result, code, elapsed, args.json)
+
+
+def _finish_run(command: str, result, code: int, elapsed: float, as_json: bool) -> int:
+    """The JSON line (with ``--json``) and the exit code of a single run."""
+    if as_json:
         from quadeso.export import json_safe
 
         print(json.dumps(json_safe({**result.metrics.as_dict(), "status": result.status.value,
                                     "message": result.message, "t_stop": result.t_stop,
                                     "wall_time_s": elapsed}), allow_nan=False))
     if code:
-        print(f"quadeso simulate: {result.message}", file=sys.stderr)
+        print(f"quadeso {command}: {result.message}", file=sys.stderr)
         return code
     return 0 if result.ok else EXIT_SIMULATION_FAILED
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from quadeso.export import json_safe, result_json, write_json, write_timeseries_csv
+    from quadeso.export import result_json, write_json, write_timeseries_csv
     from quadeso.scenario_file import embedded_scenario
     from quadeso.simulate import check_run, simulate
 
@@ -538,14 +543,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if scenario.record:
             paths.append(write_timeseries_csv(result, out / f"{stem}.csv"))
         print(f"wrote {', '.join(p.name for p in paths)} to {args.out}/")
-    if args.json:
-        print(json.dumps(json_safe({**result.metrics.as_dict(), "status": result.status.value,
-                                    "message": result.message, "t_stop": result.t_stop,
-                                    "wall_time_s": elapsed}), allow_nan=False))
-    if code:
-        print(f"quadeso run: {result.message}", file=sys.stderr)
-        return code
-    return 0 if result.ok else EXIT_SIMULATION_FAILED
+    return _finish_run("run", result, code, elapsed, args.json)
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
@@ -661,14 +659,8 @@ def _cmd_conditions(args: argparse.Namespace) -> int:
     omegas = COMPARED_BANDWIDTHS if args.omega_q is None else tuple(args.omega_q)
     runs = plan_conditions(omega_q=omegas, **overrides)  # refuses bad options before any run
     bar = ProgressBar(len(runs), "conditions", "run")
-    done: list[dict] = []
-
-    def advance(row: dict) -> None:
-        done.append(row)
-        bar.update_to(len(done))
-
     def work() -> tuple[list[dict], list[dict], list[dict]]:
-        rows = compare_conditions(runs, on_row=advance)
+        rows = compare_conditions(runs, on_row=lambda _: bar.advance())
         starts = (startup_remedies(**overrides),
                   startup_remedies(initial=InitialCondition(position=OFFSET_START), **overrides))
         return rows, *starts
@@ -721,19 +713,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     _compute(out, lambda: _warm_core(scenarios), keep_partial=False)
     bar = ProgressBar(len(scenarios), "compare", "run")
     results: dict[str, dict] = {}
-    done: list[dict] = []
-
-    def advance(row: dict) -> None:
-        done.append(row)
-        bar.update_to(len(done))
-
     def keep(case: str, controller: str, result) -> None:
         if out is not None:
             results.setdefault(case, {})[controller] = result
 
     try:
-        rows, code, elapsed = _compute(out, lambda: run_comparison(controllers, cases,
-                                                                   advance, keep))
+        rows, code, elapsed = _compute(out, lambda: run_comparison(
+            controllers, cases, lambda _: bar.advance(), keep))
     finally:
         bar.close()
     text = format_ranking(rows, metrics)

@@ -74,6 +74,11 @@ class ProgressBar:
         if self._bar is not None:
             self._bar.update(done - self._bar.n)
 
+    def advance(self, n: float = 1) -> None:
+        """Show ``n`` more units finished."""
+        if self._bar is not None:
+            self._bar.update(n)
+
     def note(self, text: str) -> None:
         """Show ``text`` after the counts (e.g. the failures so far)."""
         if self._bar is not None:

@@ -121,10 +121,6 @@ N_AUX = len(AUX)
 V_UNITS = ("m/s^2", "m/s^2", "m/s^2", "rad/s^2")
 """Unit of v: the outer loop's desired accelerations b0 u, and the yaw loop's."""
 
-MIN_TILT_COSINE = 0.2
-"""The thrust's tilt compensation 1 / (cos phi cos theta) is limited to 1 / this."""
-MIN_VERTICAL_FRACTION = 0.1
-"""a_z + g is kept >= this fraction of g when it sets the attitude targets."""
 OBSERVER_FACTOR = 5.0
 """Default observer bandwidth over the loop's feedback bandwidth."""
 EULER_STABILITY_LIMIT = 2.0
@@ -338,12 +334,10 @@ def output(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np
     r3[2] = cf * ct
     for j in range(3):
         v[j] = _law(xc, j, ref[j, 0], ref[j, 1], ref[j, 2], p)
-    g = p["gravity"]
-    cmd[0] = p["mass"] * (v[2] + g) / max(cf * ct, MIN_TILT_COSINE)
-    fz = max(v[2] + g, MIN_VERTICAL_FRACTION * g)
-    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + fz * fz)
-    theta_des = _clip(math.atan2(v[0] * cp + v[1] * sp, fz), p["max_tilt"])
-    phi_des = _clip(math.asin((v[0] * sp - v[1] * cp) / norm), p["max_tilt"])
+    cmd[0], phi_raw, theta_raw = common.thrust_and_tilt(v[0], v[1], v[2], att, p["mass"],
+                                                        p["gravity"])
+    theta_des = _clip(theta_raw, p["max_tilt"])
+    phi_des = _clip(phi_raw, p["max_tilt"])
     aux[0] = phi_des
     aux[1] = theta_des
     cmd[1] = p["ixx"] * _law(xc, 3, phi_des, 0.0, 0.0, p)

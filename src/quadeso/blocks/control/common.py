@@ -7,6 +7,8 @@ function it names.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from quadeso._jit import jit_inline
@@ -41,5 +43,33 @@ def clip(value: float, limit: float) -> float:
     return max(-limit, min(limit, value))
 
 
-__all__ = ["applied_as_commanded", "clip", "init_nothing", "no_state_advance",
-           "no_state_derivative"]
+
+
+
+MIN_TILT_COSINE = 0.2
+"""The thrust's tilt compensation 1 / (cos phi cos theta) is limited to 1 / this."""
+MIN_VERTICAL_FRACTION = 0.1
+"""a_z + g is kept >= this fraction of g when it sets the attitude targets."""
+
+
+@jit_inline
+def thrust_and_tilt(a_x: float, a_y: float, a_z: float, att: np.ndarray, mass: float,
+                    gravity: float) -> tuple[float, float, float]:
+    """(thrust [N], roll target [rad], pitch target [rad]) for the desired accelerations.
+
+    The thrust m (a_z + g) / (cos phi cos theta) is tilt-compensated (the cosine product at
+    least :data:`MIN_TILT_COSINE`); the targets point the thrust along (a_x, a_y, f_z) with
+    f_z = max(a_z + g, :data:`MIN_VERTICAL_FRACTION` g) in the heading frame of the measured
+    yaw (``att``: sin, cos of roll, pitch, yaw), not yet limited.
+    """
+    thrust = mass * (a_z + gravity) / max(att[1] * att[3], MIN_TILT_COSINE)
+    fz = max(a_z + gravity, MIN_VERTICAL_FRACTION * gravity)
+    norm = math.sqrt(a_x * a_x + a_y * a_y + fz * fz)
+    sp, cp = att[4], att[5]
+    theta = math.atan2(a_x * cp + a_y * sp, fz)
+    phi = math.asin((a_x * sp - a_y * cp) / norm)
+    return thrust, phi, theta
+
+
+__all__ = ["MIN_TILT_COSINE", "MIN_VERTICAL_FRACTION", "applied_as_commanded", "clip",
+           "init_nothing", "no_state_advance", "no_state_derivative", "thrust_and_tilt"]

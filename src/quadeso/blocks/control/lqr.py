@@ -119,8 +119,8 @@ DEFAULT_STATE_WEIGHTS = tuple(1.0 / e**2 for e in MAX_STATE_ERROR)
 DEFAULT_INPUT_WEIGHTS = tuple(1.0 / u**2 for u in MAX_INPUT)
 """Diagonal of R: Bryson's rule, 1 / MAX_INPUT^2 [1/N^2, 1/(N m)^2]."""
 
-MIN_TILT_COSINE = 0.2
-"""The tilt compensation 1 / (cos phi cos theta) is limited to 1 / this."""
+MIN_TILT_COSINE = common.MIN_TILT_COSINE
+"""The tilt compensation 1 / (cos phi cos theta) is limited to 1 / this (shared)."""
 
 
 def hover_model(model: QuadrotorParams) -> tuple[np.ndarray, np.ndarray]:

@@ -68,10 +68,6 @@ N_AUX = len(AUX)
 V_UNITS = ("m/s^2", "m/s^2", "m/s^2", "rad/s^2")
 """Unit of the per-axis command v: desired accelerations (the effort metric integrates v^2)."""
 
-MIN_TILT_COSINE = 0.2
-"""The thrust's tilt compensation 1 / (cos phi cos theta) is limited to 1 / this."""
-MIN_VERTICAL_FRACTION = 0.1
-"""f_z = a_z + g is kept >= this fraction of g when it sets the attitude targets."""
 MAX_BANDWIDTH = 1e100
 """Largest bandwidth [rad/s] whose gains (up to omega^3) are finite numbers."""
 
@@ -216,14 +212,8 @@ def output(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np
             a += ref[j, 2]
         v[j] = a
     phi, theta, psi = xm[6], xm[8], xm[10]
-    g = p["gravity"]
-    tilt_cos = max(att[1] * att[3], MIN_TILT_COSINE)
-    cmd[0] = p["mass"] * (v[2] + g) / tilt_cos
-    fz = max(v[2] + g, MIN_VERTICAL_FRACTION * g)
-    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + fz * fz)
-    sp, cp = att[4], att[5]
-    theta_raw = math.atan2(v[0] * cp + v[1] * sp, fz)
-    phi_raw = math.asin((v[0] * sp - v[1] * cp) / norm)
+    cmd[0], phi_raw, theta_raw = common.thrust_and_tilt(v[0], v[1], v[2], att, p["mass"],
+                                                        p["gravity"])
     theta_des = _clip(theta_raw, p["max_tilt"])
     phi_des = _clip(phi_raw, p["max_tilt"])
     if theta_des != theta_raw or phi_des != phi_raw:

@@ -122,8 +122,8 @@ DEFAULT_ATTITUDE_GAIN = PAPER_QUADROTOR.ixx * ATTITUDE_BANDWIDTH**2
 DEFAULT_RATE_GAIN = 2.0 * PAPER_QUADROTOR.ixx * ATTITUDE_BANDWIDTH
 """k_Omega [N m s]: 2 I_x omega_a."""
 
-MIN_VERTICAL_FRACTION = 0.1
-"""The desired force's vertical component is kept >= this fraction of m g."""
+MIN_VERTICAL_FRACTION = common.MIN_VERTICAL_FRACTION
+"""The desired force's vertical component is kept >= this fraction of m g (shared)."""
 MIN_CROSS = 1e-9
 """|y_c x b3d| below this (the desired force along y_c) stops a run as singular."""
 
