@@ -10,7 +10,15 @@ import numpy as np
 import pytest
 
 from quadeso.cli import main
-from quadeso.compare import cases_of, flat_rows, format_ranking, ranking, run_comparison, score
+from quadeso.compare import (
+    cases_of,
+    flat_rows,
+    format_ranking,
+    plan,
+    ranking,
+    run_comparison,
+    score,
+)
 from quadeso.experiments import experiment_config
 from quadeso.simulate import simulate
 
@@ -20,7 +28,7 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 @pytest.fixture(scope="module")
 def hover_rows():
     kept = {}
-    rows = run_comparison(["sf", "sf-eso"], cases_of(["hover"]),
+    rows = run_comparison(plan(["sf", "sf-eso"], cases_of(["hover"])),
                           keep=lambda case, c, r: kept.setdefault(c, r))
     return rows, kept
 

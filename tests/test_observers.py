@@ -43,7 +43,7 @@ def test_sampled_block_matches_the_discrete_observers():
         p = estimation.pack(estimation.EsoSettings(discretization=method), h)
         out = xe.copy()
         work = np.zeros(1, dtype=estimation.WORK_DTYPE)[0]
-        estimation.advance(0.0, out, y, v, np.ones(4), p[()], work)
+        estimation.advance(0.0, out, y, np.zeros((4, 4)), v, np.ones(4), p[()], work)
         np.testing.assert_allclose(out[:5], expected, rtol=1e-12, atol=1e-12)
 
 

@@ -494,7 +494,7 @@ API_CASES = [
     api(lambda: q.Batch(BASE, {"initial.position": [[0, 0, 0], [0, 0]]}), "initial.position",
         id="batch ragged"),
     api(lambda: q.Batch(BASE, {"plant.mass": [True]}), "plant.mass", id="batch bool"),
-    api(lambda: q.Batch(BASE, {"estimator.omega_psi": [3.0]}), "yaw ESO",
+    api(lambda: q.Batch(BASE, {"estimator.omega_psi": [3.0]}), "yaw observer",
         id="batch omega_psi without yaw eso"),
     api(lambda: q.Batch(PID_BASE, {"controller.k": np.zeros((1, 4, 4))}), "controller.k",
         id="batch gains for the pid"),

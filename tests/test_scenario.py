@@ -38,7 +38,7 @@ def test_step_too_large_is_fine_without_an_eso():
 
 
 def test_compensation_needs_an_estimator():
-    with pytest.raises(ConfigError, match="reads an ESO"):
+    with pytest.raises(ConfigError, match="reads an estimator"):
         Scenario(controller=FeedbackLinearization(compensate=True), estimator=None)
 
 

@@ -182,6 +182,11 @@ def test_left_out_keys_take_the_records_defaults():
 @pytest.mark.parametrize("controller", list(CONTROLLERS))
 @pytest.mark.parametrize("conditions", ["ideal", "realistic"])
 def test_every_registered_controller_round_trips(controller, conditions):
+    if controller == "sf-ldo" and conditions == "realistic":
+        # the one pair refused by design: the LDO needs the true state
+        with pytest.raises(ConfigError, match="LDO needs the true full state"):
+            experiment_config("circle", controller, conditions=conditions)
+        return
     sc = experiment_config("circle", controller, conditions=conditions)
     assert loads_scenario(dump_scenario(sc)) == sc
 
@@ -284,7 +289,7 @@ BASES = {"sf-eso": SF_ESO, "realistic": REALISTIC}
      "initial.position", "must be an array"),
     # unknown keys, at every depth
     ("sf-eso", "omega_q = 70.0", "omega_q = 70.0\nomega_qq = 3.0", "estimator.omega_qq",
-     "unknown key; EsoSettings has omega_q"),
+     "unknown key; EsoSettings has kind, omega_q"),
     ("sf-eso", "duration = 50.0", "duration = 50.0\nbogus = 1", "bogus", "unknown key"),
     ("sf-eso", "[plant]", "[plantt]", "plantt", "unknown key; Scenario has controller"),
     ("sf-eso", "amplitude = 5.0, frequency = 0.5,", "amplitude = 5.0, freq = 0.5,",

@@ -23,6 +23,7 @@ _SOURCES: dict[str, tuple[str, ...]] = {
     "quadeso.blocks.control.dfl": ("Feedback", "FeedbackLinearization"),
     "quadeso.blocks.control.pid": ("CascadedPID",),
     "quadeso.blocks.estimation": ("Discretization", "EsoInit", "EsoSettings"),
+    "quadeso.blocks.estimation_ldo": ("LdoSettings",),
     "quadeso.design": ("PAPER_GAINS", "StateFeedbackGains", "eso_gains"),
     "quadeso.disturbances": ("Disturbance", "DisturbanceEntry", "constant_disturbance",
                              "no_disturbance", "paper_disturbance"),

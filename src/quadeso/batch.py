@@ -27,9 +27,10 @@ from quadeso.blocks.estimation import (
     RK4_REAL_STABILITY_LIMIT,
     Discretization,
     EsoInit,
+    EsoSettings,
 )
 from quadeso.blocks.metrics import metric_values
-from quadeso.compose import BLOCK_KINDS, composition, pack
+from quadeso.compose import BLOCK_KINDS, composition, estimation_module, pack
 from quadeso.design import rk4_amplification
 from quadeso.disturbances import DisturbanceEntry
 from quadeso.errors import ConfigError, Interrupted
@@ -229,12 +230,12 @@ class Batch:
             if name.startswith("estimator.") and base.estimator is None:
                 raise ConfigError(f"batch field {name!r} needs an estimator in the base")
             if name == "estimator.omega_psi" and base.estimator.omega_psi is None:
-                raise ConfigError("batch field 'estimator.omega_psi' needs a yaw ESO in the base "
-                                  "(EsoSettings(omega_psi=...))")
+                raise ConfigError("batch field 'estimator.omega_psi' needs a yaw observer in the "
+                                  "base (EsoSettings(omega_psi=...))")
         if "dt" in values and base.wind is not None and base.wind.turbulence is not None:
             raise ConfigError("batch field 'dt' cannot vary with turbulence in the base: the "
                               "turbulence filter is made for the base's step")
-        if base.estimator is not None and base.estimator.init is EsoInit.TRUE:
+        if isinstance(base.estimator, EsoSettings) and base.estimator.init is EsoInit.TRUE:
             raise ConfigError("a batch cannot start the ESO at the true state (ESO init "
                               "'true' depends on every varied field); use ESO init 'zero' or "
                               "run those scenarios one by one")
@@ -392,6 +393,7 @@ def _apply_estimator(base: Scenario, values: dict[str, np.ndarray], p: np.ndarra
                      dt: np.ndarray, offset: int) -> None:
     """Gains from the varied bandwidths, and the step check of the single path."""
     eso = base.estimator
+    module = estimation_module(base)
     for name, axes in (("estimator.omega_q", (0, 1, 2)), ("estimator.omega_psi", (3,))):
         if name not in values:
             continue
@@ -400,12 +402,11 @@ def _apply_estimator(base: Scenario, values: dict[str, np.ndarray], p: np.ndarra
         for i in range(len(omega)):
             for j in axes:
                 try:
-                    estimation.set_axis(p[i], eso, j, float(omega[i]),
-                                        every[0 if j < 3 else 1])
+                    module.set_axis(p[i], eso, j, float(omega[i]), every[0 if j < 3 else 1])
                 except ConfigError:
                     raise _fail(i + offset, name, f"= {omega[i]:g} rad/s overflows the ESO "
                                                   f"gains C(n, i) omega^i") from None
-    omega = estimation.bandwidths(p)
+    omega = module.bandwidths(p)
     if base.sampled:
         if eso.discretization is Discretization.EULER:
             h = omega / base.control_rate
@@ -413,7 +414,8 @@ def _apply_estimator(base: Scenario, values: dict[str, np.ndarray], p: np.ndarra
             if bad.any():
                 i = int(np.argmax(bad))
                 raise _fail(i + offset, "estimator", f"bandwidth {omega[i].max():g} rad/s is "
-                                                     f"too high for the forward-Euler ESO at "
+                                                     f"too high for the forward-Euler "
+                                                     f"{eso.LABEL} at "
                                                      f"{base.control_rate:g} Hz (omega h >= 2)")
         return
     h = omega * dt[:, None]
@@ -422,7 +424,7 @@ def _apply_estimator(base: Scenario, values: dict[str, np.ndarray], p: np.ndarra
         i = int(np.argmax(bad))
         j = int(np.argmax(h[i]))
         message = estimation.observer_step_error(float(dt[i]), float(omega[i, j]),
-                                                 "omega_q" if j < 3 else "omega_psi")
+                                                 "omega_q" if j < 3 else "omega_psi", eso.LABEL)
         raise ConfigError(f"scenario {i + offset}: {message}")
 
 

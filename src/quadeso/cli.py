@@ -25,6 +25,7 @@ from pathlib import Path
 from quadeso.blocks.control import CONTROLLERS
 from quadeso.blocks.control.dfl import Feedback
 from quadeso.blocks.estimation import Discretization, EsoInit, EsoSettings
+from quadeso.blocks.estimation_ldo import LdoSettings
 from quadeso.conditions import COMPARED_BANDWIDTHS, Conditions
 from quadeso.disturbances import DISTURBANCE_PRESETS, DisturbanceEntry
 from quadeso.errors import ConfigError, Interrupted, QuadesoError
@@ -128,8 +129,8 @@ def _add_reading_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=_number("positive"), default=None, metavar="S",
                    help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
     p.add_argument("--omega-q", type=_number("positive"), default=None, metavar="RAD_S",
-                   help=f"translational ESO bandwidth [rad/s] (default "
-                        f"{EsoSettings().omega_q:g})")
+                   help=f"translational ESO bandwidth (the LDO's lambda with sf-ldo) [rad/s] "
+                        f"(default {EsoSettings().omega_q:g})")
     p.add_argument("--initial-thrust", type=_number("any"), default=None, metavar="N",
                    help="zeta(0) [N] (default m g; 0 is the paper's literal, singular value)")
     p.add_argument("--engine", choices=[e.value for e in Engine], default=Engine.COMPILED.value,
@@ -156,7 +157,7 @@ def _add_reading_options(p: argparse.ArgumentParser) -> None:
                    help="samples by which measurements arrive late (sampled; default 0)")
     p.add_argument("--eso-discretization", choices=[e.value for e in Discretization],
                    default=None,
-                   help="sampled ESO: exact zero-order hold or forward Euler "
+                   help="sampled ESO (or LDO): exact zero-order hold or forward Euler "
                         f"(default: {EsoSettings().discretization.value})")
 
 
@@ -189,6 +190,7 @@ def _overrides(args: argparse.Namespace) -> dict:
         eso["omega_q"] = args.omega_q
     if eso:
         settings["eso"] = EsoSettings(**eso)
+        settings["ldo"] = LdoSettings(**eso)  # omega_q and discretization mean the same
     if args.initial_thrust is not None:
         settings["initial"] = InitialCondition(thrust=args.initial_thrust)
     if args.execution is not None:
@@ -213,8 +215,9 @@ def _scenario(experiment: str, controller: str, settings: dict,
     """
     options = CONTROLLERS[controller].options
     settings = dict(settings)
-    if "eso" not in options:
-        settings.pop("eso", None)
+    for key in ("eso", "ldo"):
+        if key not in options:
+            settings.pop(key, None)
     scenario = experiment_config(experiment, controller, **settings)
     if args is not None and scenario.estimator is None:
         given = [flag for key, flag in ESO_FLAGS if getattr(args, key) is not None]
@@ -692,6 +695,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         cases_of,
         flat_rows,
         format_ranking,
+        plan,
         run_comparison,
     )
     from quadeso.export import json_safe, write_json
@@ -709,7 +713,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         _require_figures("--out (it writes the overlaid responses)")
     out = _prepare_out(args.out, ["compare.md", "compare.csv", "compare.json"]
                        + [f"{c.name.replace(':', '_')}_time.png" for c in cases])
-    scenarios = [c.build(name) for c in cases for name in controllers]  # checked before runs
+    # Every scenario is built and checked before the first run; with the default (every
+    # controller), one that cannot run a case is listed with its reason instead.
+    planned = plan(controllers, cases, skip_refused=not args.controllers)
+    scenarios = [p.scenario for p in planned if p.scenario is not None]
     _compute(out, lambda: _warm_core(scenarios), keep_partial=False)
     bar = ProgressBar(len(scenarios), "compare", "run")
     results: dict[str, dict] = {}
@@ -719,7 +726,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     try:
         rows, code, elapsed = _compute(out, lambda: run_comparison(
-            controllers, cases, lambda _: bar.advance(), keep))
+            planned, lambda _: bar.advance(), keep))
     finally:
         bar.close()
     text = format_ranking(rows, metrics)

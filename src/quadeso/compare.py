@@ -121,26 +121,77 @@ def _extra(result) -> dict[str, float | None]:
     return out
 
 
-def run_comparison(controllers: Sequence[str], cases: Sequence[Case],
-                   on_run: Callable[[dict], None] | None = None,
-                   keep: Callable[[str, str, object], None] | None = None) -> list[dict]:
-    """One row per (case, controller): labels, status, message, t_stop and every metric.
+NOT_APPLICABLE = "not-applicable"
+"""Status of a row whose controller cannot run its case (see :func:`plan`)."""
 
-    Every scenario is built (and checked) before the first run.  ``on_run(row)`` is called
-    after each run, ``keep(case, controller, result)`` with each result (for figures).
+
+@dataclass(frozen=True, slots=True)
+class Planned:
+    """One run of a comparison: case, controller, and its scenario or why there is none."""
+
+    case: str
+    controller: str
+    scenario: Scenario | None
+    reason: str = ""
+
+
+def plan(controllers: Sequence[str], cases: Sequence[Case],
+         skip_refused: bool = False) -> list[Planned]:
+    """Every (case, controller) scenario, built and checked before any run.
+
+    A scenario that is refused raises its ConfigError, unless ``skip_refused``: then it is
+    planned without a scenario, with the refusal as its reason (a controller that cannot run
+    under a case's conditions, such as the LDO, which needs the true state, under noisy
+    sensors).  If nothing can run at all, the first refusal is raised.
+    """
+    out = []
+    first: ConfigError | None = None
+    for case in cases:
+        for c in controllers:
+            try:
+                out.append(Planned(case.name, c, case.build(c)))
+            except ConfigError as err:
+                if not skip_refused:
+                    raise
+                first = first or err
+                out.append(Planned(case.name, c, None, str(err)))
+    if first is not None and all(p.scenario is None for p in out):
+        raise first
+    return out
+
+
+def _not_applicable_row(p: Planned) -> dict:
+    from quadeso.blocks.control import make_controller
+
+    ctrl, est = make_controller(p.controller)
+    return {"case": p.case, "controller": p.controller, "label": ctrl.label_for(est),
+            "status": NOT_APPLICABLE, "message": p.reason, "t_stop": None, "metrics": None,
+            "thrust_effort": None, "torque_effort": None, "saturated_s": None}
+
+
+def run_comparison(planned: Sequence[Planned], on_run: Callable[[dict], None] | None = None,
+                   keep: Callable[[str, str, object], None] | None = None) -> list[dict]:
+    """One row per planned run: labels, status, message, t_stop and every metric.
+
+    ``planned`` comes from :func:`plan`; a run without a scenario gives a row of status
+    :data:`NOT_APPLICABLE` with its reason as the message.  ``on_run(row)`` is called after
+    each run, ``keep(case, controller, result)`` with each result (for figures).
     """
     from quadeso.simulate import simulate
 
-    planned = [(case, c, case.build(c)) for case in cases for c in controllers]
     rows = []
-    for case, controller, scenario in planned:
-        r = simulate(scenario)
-        row = {"case": case.name, "controller": controller, "label": r.label,
+    for p in planned:
+        if p.scenario is None:
+            rows.append(_not_applicable_row(p))
+            continue
+        case, controller = p.case, p.controller
+        r = simulate(p.scenario)
+        row = {"case": case, "controller": controller, "label": r.label,
                "status": r.status.value, "message": r.message, "t_stop": r.t_stop,
                "metrics": r.metrics.as_dict(), **_extra(r)}
         rows.append(row)
         if keep is not None:
-            keep(case.name, controller, r)
+            keep(case, controller, r)
         if on_run is not None:
             on_run(row)
     return rows
@@ -157,11 +208,16 @@ def score(row: dict, metric: str) -> float:
 
 
 def ranking(rows: Sequence[dict], case: str, metric: str) -> list[tuple[int, dict]]:
-    """(rank, row) of one case, best first; failed runs last, all with the same rank."""
-    mine = sorted((r for r in rows if r["case"] == case), key=lambda r: score(r, metric))
+    """(rank, row) of one case, best first; failed runs last, all with the same rank.
+
+    Rows of controllers that cannot run the case come after them (and count in no rank).
+    """
+    mine = sorted((r for r in rows if r["case"] == case),
+                  key=lambda r: (r["status"] == NOT_APPLICABLE, score(r, metric)))
+    runs = sum(r["status"] != NOT_APPLICABLE for r in mine)
     ranked = []
     for i, row in enumerate(mine):
-        ranked.append((i + 1 if math.isfinite(score(row, metric)) else len(mine), row))
+        ranked.append((i + 1 if math.isfinite(score(row, metric)) else runs, row))
     return ranked
 
 
@@ -172,7 +228,13 @@ def format_ranking(rows: Sequence[dict], metrics: Sequence[str] = ("iae",)) -> s
         head = " | ".join(f"{m} (x+y+z)" if m in RANKED_METRICS else m for m in metrics)
         lines += [f"\n**{case}**\n", f"| rank | controller | {head} | psi IAE | status |",
                   "|---|---|" + "---|" * len(metrics) + "---|---|"]
+        reasons = []
         for rank, row in ranking(rows, case, metrics[0]):
+            if row["status"] == NOT_APPLICABLE:
+                reasons.append(f"- {row['label']} cannot run this case: {row['message']}")
+                lines.append(f"| - | {row['label']} | " + " | ".join("-" for _ in metrics)
+                             + " | - | not applicable |")
+                continue
             cells = []
             for m in metrics:
                 v = score(row, m)
@@ -182,6 +244,8 @@ def format_ranking(rows: Sequence[dict], metrics: Sequence[str] = ("iae",)) -> s
                       else f"{row['status']} at t = {row['t_stop']:.2f} s")
             lines.append(f"| {rank} | {row['label']} | " + " | ".join(cells)
                          + f" | {psi:.4g} | {status} |")
+        if reasons:
+            lines += ["", *reasons]
     return "\n".join(lines).strip()
 
 
@@ -193,10 +257,11 @@ def flat_rows(rows: Sequence[dict]) -> tuple[list[str], list[list]]:
     table = []
     for r in rows:
         table.append([r["case"], r["controller"], r["label"], r["status"], r["t_stop"]]
-                     + [r["metrics"][m][a] for m, a in metric_cols]
+                     + [None if r["metrics"] is None else r["metrics"][m][a]
+                        for m, a in metric_cols]
                      + [r[m] for m in EXTRA_METRICS])
     return header, table
 
 
-__all__ = ["BUILTIN_CASES", "RANKED_METRICS", "Case", "cases_of", "flat_rows",
-           "format_ranking", "ranking", "run_comparison", "score"]
+__all__ = ["BUILTIN_CASES", "NOT_APPLICABLE", "RANKED_METRICS", "Case", "Planned", "cases_of",
+           "flat_rows", "format_ranking", "plan", "ranking", "run_comparison", "score"]

@@ -7,6 +7,7 @@ packs or runs anything itself.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from types import ModuleType
 
@@ -25,7 +26,7 @@ from quadeso.blocks import (
     sensing,
     sensing_noisy,
 )
-from quadeso.blocks.estimation import EsoInit
+from quadeso.blocks.estimation import EsoInit, EsoSettings
 from quadeso.errors import ConfigError
 from quadeso.kernel.build import Composition, kernel_for
 from quadeso.scenario import PlantModel, Scenario
@@ -35,6 +36,13 @@ BLOCK_KINDS = ("plant", "actuation", "sensing", "disturbance", "reference", "est
 """Order of the blocks' parameter records in every kernel call."""
 
 
+def estimation_module(scenario: Scenario) -> ModuleType:
+    """The estimation block of the scenario (the ESO module, with no axis, when it has none)."""
+    if scenario.estimator is None:
+        return estimation
+    return importlib.import_module(scenario.estimator.MODULE)
+
+
 def composition(scenario: Scenario) -> Composition:
     """Which block modules and which execution the scenario's loop uses."""
     return Composition(
@@ -42,7 +50,7 @@ def composition(scenario: Scenario) -> Composition:
         actuation=(actuation if scenario.rotors is None else rotors).__name__,
         sensing=(sensing if scenario.sensors is None else sensing_noisy).__name__,
         disturbance=(disturbance if scenario.wind is None else disturbance_wind).__name__,
-        reference=reference.__name__, estimation=estimation.__name__,
+        reference=reference.__name__, estimation=estimation_module(scenario).__name__,
         control=scenario.controller.MODULE, metrics=metrics.__name__,
         sampled=scenario.sampled)
 
@@ -73,7 +81,8 @@ class Packed:
 def pack_params(scenario: Scenario) -> dict[str, np.ndarray]:
     """Block kind -> 0-d parameter record."""
     payload = scenario.payload
-    rate = scenario.controller.needs_disturbance_rate
+    rate = scenario.controller.needs_disturbance_rate or (
+        scenario.estimator is not None and scenario.estimator.needs_chain)
     return {
         "plant": plant.pack(scenario.plant, *((payload.mass, payload.time) if payload else ())),
         "actuation": (actuation.pack() if scenario.rotors is None
@@ -85,9 +94,9 @@ def pack_params(scenario: Scenario) -> dict[str, np.ndarray]:
             else disturbance_wind.pack(scenario.disturbance, scenario.wind, rate, scenario.dt)),
         "reference": reference.pack(scenario.reference, scenario.controller.reference_order,
                                     scenario.dt),
-        "estimation": estimation.pack(scenario.estimator, scenario.sample_period,
-                                      scenario.controller.reads_estimates,
-                                      scenario.measurement_every),
+        "estimation": estimation_module(scenario).pack(
+            scenario.estimator, scenario.sample_period, scenario.controller.reads_estimates,
+            scenario.measurement_every),
         "control": scenario.controller.pack(scenario.plant, scenario.estimator_axes()),
     }
 
@@ -99,7 +108,7 @@ def initial_states(scenario: Scenario,
     xa0 = (actuation.initial_state() if scenario.rotors is None else
            rotors.initial_state(scenario.rotors, scenario.initial.thrust_for(scenario.plant)))
     xc0 = scenario.controller.initial_state(scenario)
-    xe0 = estimation.initial_state(eso0)
+    xe0 = estimation_module(scenario).initial_state(eso0)
     xq0 = np.zeros(metrics.N_STATE)
     if scenario.sampled:
         return np.concatenate([x0, xa0, xq0]), np.concatenate([xc0, xe0])
@@ -111,14 +120,10 @@ def pack(scenario: Scenario, kernel: ModuleType | None = None) -> Packed:
     kernel = kernel or kernel_for(composition(scenario))
     params = pack_params(scenario)
     eso0 = None
-    if scenario.estimator is not None and scenario.estimator.init is EsoInit.TRUE:
+    # ESO init 'measurement' needs nothing here: the loop starts every estimator from its
+    # first measurement (``start`` of the estimation block).
+    if isinstance(scenario.estimator, EsoSettings) and scenario.estimator.init is EsoInit.TRUE:
         eso0 = _true_eso_state(scenario, kernel, params)
-    elif scenario.estimator is not None and scenario.estimator.init is EsoInit.MEASUREMENT:
-        # Continuous execution measures the exact outputs; sampled execution starts the
-        # observer from its first (possibly noisy) measurement in the loop itself.
-        eso0 = np.zeros((estimation.N_AXES, estimation.MAX_ORDER))
-        y0 = plant.initial_state(scenario.initial.position, scenario.initial.yaw)
-        eso0[:, 0] = y0[list(plant.OUTPUT_INDEX)]
     z0, s0 = initial_states(scenario, eso0)
     return Packed(params, z0, s0)
 

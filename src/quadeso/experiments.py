@@ -8,6 +8,7 @@ from enum import StrEnum
 from quadeso.blocks.control import CONTROLLERS, make_controller
 from quadeso.blocks.control.dfl import Feedback
 from quadeso.blocks.estimation import EsoInit, EsoSettings, MultiRate
+from quadeso.blocks.estimation_base import EstimatorSettings
 from quadeso.conditions import Conditions, conditions_settings
 from quadeso.disturbances import Disturbance, DisturbanceEntry, paper_disturbance
 from quadeso.errors import ConfigError
@@ -138,13 +139,18 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
     ctrl, estimator = make_controller(controller, **options)
     if "estimator" in settings:
         estimator = settings.pop("estimator")
-        if estimator is not None and not isinstance(estimator, EsoSettings):
-            raise ConfigError(f"estimator must be an EsoSettings or None, got "
-                              f"{show(estimator)}")
-    if estimator is not None:
+        if estimator is not None and not isinstance(estimator, EstimatorSettings):
+            raise ConfigError(f"estimator must be an EstimatorSettings (EsoSettings, "
+                              f"LdoSettings) or None, got {show(estimator)}")
+    if isinstance(estimator, EsoSettings):
         estimator = replace(estimator, init=eso_init)
         if multirate is not None:
             estimator = replace(estimator, multirate=multirate)
+    elif estimator is not None:
+        given = [k for k in ("eso_init", "eso_multirate") if k in overrides]
+        if given:
+            raise ConfigError(f"{given[0]} is an option of the ESO; {controller} runs an "
+                              f"{estimator.LABEL}")
     settings.setdefault("reference", hover_reference() if experiment is Experiment.HOVER
                         else circle_reference())
     disturbance = settings.pop("disturbance", None)

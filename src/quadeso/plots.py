@@ -214,7 +214,7 @@ def circle_3d(results: Mapping[str, SimulationResult], title: str) -> plt.Figure
 
 def disturbance_estimate(result: SimulationResult, title: str,
                          skip_peaking: float = 1.0) -> plt.Figure:
-    """ESO estimate d_hat against the true lumped disturbance d for x, y, z.
+    """The estimator's d_hat (ESO or LDO) against the true lumped disturbance d for x, y, z.
 
     The vertical range is set from t >= ``skip_peaking`` s so that the observer's initial
     peaking (its largest |d_hat|, with unit, is noted above each panel) does not flatten the
@@ -223,11 +223,14 @@ def disturbance_estimate(result: SimulationResult, title: str,
     fig, axes = plt.subplots(3, 1, figsize=(8.5, 7.5), sharex=True, layout="constrained")
     t = result.t
     late = t >= skip_peaking
+    est = result.scenario.estimator
+    observer = "ESO" if est is None else est.LABEL
     for j, ax in enumerate(axes):
         d, dh = _finite(result.d_true[:, j]), _finite(result.d_hat[:, j])
         unit = DISTURBANCE_UNITS[j]
         lines = ax.plot(t, d, label="true d", color="k", lw=1.4)
-        lines += ax.plot(t, dh, label=r"ESO $\hat d$", color="tab:orange", lw=1.0, ls="--")
+        lines += ax.plot(t, dh, label=rf"{observer} $\hat d$", color="tab:orange", lw=1.0,
+                         ls="--")
         _mark_empty(ax, lines)
         both = np.concatenate([d[late], dh[late]])
         both = both[np.isfinite(both)]
@@ -391,7 +394,8 @@ def experiment_figures(runs: Mapping[tuple[Experiment, str], SimulationResult],
     if with_eso:
         r = with_eso[0]
         paths.append(save(disturbance_estimate(
-            r, f"Hover, {r.label}: lumped disturbance and its ESO estimate"),
+            r, f"Hover, {r.label}: lumped disturbance and its {r.scenario.estimator.LABEL} "
+               f"estimate"),
             out / "eso_disturbance_hover.png"))
     return paths
 
@@ -446,7 +450,9 @@ def single_run_figures(result: SimulationResult, out: Path, stem: str,
     ctrl = result.scenario.controller
     if ctrl.needs_estimator and ctrl.has_linearized_input:
         paths.append(save(disturbance_estimate(
-            result, run_title(result, "lumped disturbance and its ESO estimate", experiment)),
+            result, run_title(result, f"lumped disturbance and its "
+                                      f"{result.scenario.estimator.LABEL} estimate",
+                              experiment)),
             out / f"{stem}_eso.png"))
     fig = flight_conditions(result, run_title(result, "rotors, wind and sensors", experiment))
     if fig is not None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from quadeso import __version__
 from quadeso.blocks.control.dfl import Feedback
-from quadeso.blocks.estimation import EsoInit
+from quadeso.blocks.estimation import EsoInit, EsoSettings
 from quadeso.disturbances import DisturbanceEntry
 from quadeso.errors import Interrupted
 from quadeso.experiments import (
@@ -138,9 +138,11 @@ class Reproduction:
             ctrl = r.scenario.controller
             if hasattr(ctrl, "feedback"):
                 out["settings"]["feedback"] = ctrl.feedback.value
-            if r.scenario.estimator is not None:
-                out["settings"]["eso_init"] = r.scenario.estimator.init.value
-                out["settings"]["omega_q"] = r.scenario.estimator.omega_q
+            est = r.scenario.estimator
+            if est is not None:
+                out["settings"]["omega_q"] = est.omega_q
+                if isinstance(est, EsoSettings):
+                    out["settings"]["eso_init"] = est.init.value
         out["status"] = {f"{e.value}/{r.label}": r.message for (e, _), r in self.runs.items()}
         out["runs"] = {e.value: {label: {"status": r.status.value, "ok": r.ok,
                                          "t_stop": float(r.t_stop), "message": r.message}

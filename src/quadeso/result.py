@@ -80,7 +80,7 @@ def signal_layout(kernel: ModuleType, control_module: ModuleType) -> list[tuple[
     add("actuation", kernel.A.STATE, "z", kernel.OA)
     ctrl_source = "s" if kernel.SAMPLED else "z"
     add("control", control_module.STATE, ctrl_source, kernel.OC)
-    add("estimation", estimation.STATE, ctrl_source, kernel.OE)
+    add("estimation", kernel.E.STATE, ctrl_source, kernel.OE)
     add("actuation", plant.INPUT, "sig", kernel.SIG_U)
     add("control", tuple(SignalInfo(f"cmd_{i.name}", i.unit, f"commanded {i.description}")
                          for i in plant.INPUT), "sig", kernel.SIG_CMD)
@@ -264,8 +264,12 @@ class SimulationResult:
                                   dist[:, :3], dist[:, 3:], self.v)
 
     def eso_states(self, axis: int) -> np.ndarray:
-        """ESO state of one axis (n, order): estimates of [q, q', ..., d, d', ...]."""
-        order = self.scenario.estimator.axis(axis)[0] if self.scenario.estimator else 0
+        """ESO state of one axis (n, order): estimates of [q, q', ..., d, d', ...].
+
+        (n, 0) for an estimator that estimates no outputs (the LDO).
+        """
+        est = self.scenario.estimator
+        order = est.axis(axis)[0] if est is not None and est.estimates_outputs else 0
         a = AXES[axis]
         return self.signals.columns([f"estimation.{a}_{i}" for i in range(order)])
 

@@ -19,7 +19,8 @@ import numpy as np
 from quadeso.actuators import Rotors, check_feasible_hover
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.control.dfl import FeedbackLinearization
-from quadeso.blocks.estimation import EsoInit, EsoSettings, MultiRate, check_step
+from quadeso.blocks.estimation import EsoSettings
+from quadeso.blocks.estimation_base import EstimatorSettings
 from quadeso.disturbances import Disturbance, paper_disturbance
 from quadeso.errors import ConfigError
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
@@ -167,8 +168,10 @@ class Scenario:
     ----------
     controller : ControllerParams
         The control block and its parameters (see :data:`quadeso.blocks.control.CONTROLLERS`).
-    estimator : EsoSettings or None
-        The linear ESO, or None for no estimator.
+    estimator : EstimatorSettings or None
+        The estimation block and its settings: the linear ESO (:class:`EsoSettings`, the
+        default), the linear disturbance observer
+        (:class:`quadeso.blocks.estimation_ldo.LdoSettings`), or None for no estimator.
     plant : QuadrotorParams
         True physical parameters of the plant block.
     reference, disturbance, initial
@@ -203,7 +206,7 @@ class Scenario:
     """
 
     controller: ControllerParams = field(default_factory=FeedbackLinearization)
-    estimator: EsoSettings | None = field(default_factory=EsoSettings)
+    estimator: EstimatorSettings | None = field(default_factory=EsoSettings)
     plant: QuadrotorParams = PAPER_QUADROTOR
     reference: Reference = field(default_factory=hover_reference)
     disturbance: Disturbance = field(default_factory=paper_disturbance)
@@ -229,9 +232,9 @@ class Scenario:
             if not isinstance(getattr(self, name), kind):
                 raise ConfigError(f"scenario {name} must be a {kind.__name__}, got "
                                   f"{getattr(self, name)!r}")
-        if self.estimator is not None and not isinstance(self.estimator, EsoSettings):
-            raise ConfigError(f"scenario estimator must be an EsoSettings or None, got "
-                              f"{self.estimator!r}")
+        if self.estimator is not None and not isinstance(self.estimator, EstimatorSettings):
+            raise ConfigError(f"scenario estimator must be an EstimatorSettings (EsoSettings, "
+                              f"LdoSettings) or None, got {self.estimator!r}")
         for name, kind in (("rotors", Rotors), ("sensors", Sensors), ("wind", Wind),
                            ("payload", Payload)):
             if getattr(self, name) is not None and not isinstance(getattr(self, name), kind):
@@ -275,8 +278,8 @@ class Scenario:
 
     @property
     def label(self) -> str:
-        """Name of the controller in tables and figures."""
-        return self.controller.label
+        """Name of the controller (with its estimator) in tables and figures."""
+        return self.controller.label_for(self.estimator)
 
     def with_(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (validated again)."""
@@ -329,20 +332,12 @@ class Scenario:
         if self.rotors is not None:
             mass = self.plant.mass + (self.payload.mass if self.payload else 0.0)
             check_feasible_hover(self.rotors, mass, self.plant.gravity)
-        if self.estimator is not None and self.estimator.init is EsoInit.TRUE and not self.ideal:
-            raise ConfigError("ESO init 'true' computes the true lumped disturbance with the "
-                              "paper's model, exact only under ideal conditions (paper plant, "
-                              "ideal actuation and sensing, no wind or payload); use ESO init "
-                              "'zero' or 'measurement'")
-        if (self.estimator is not None and self.estimator.multirate is MultiRate.PREDICT
-                and not self.sampled):
-            raise ConfigError("ESO multirate 'predict' corrects at the samples that bring a new "
-                              "measurement: it needs sampled execution (give a control_rate)")
         if self.controller.needs_estimator and self.estimator is None:
-            raise ConfigError(f"controller {self.controller.label} reads an ESO (it compensates "
-                              f"the disturbance or feeds back estimates); give an estimator")
+            raise ConfigError(f"controller {self.controller.label} reads an estimator (it "
+                              f"compensates the disturbance or feeds back estimates); give an "
+                              f"estimator")
         if self.estimator is not None:
-            check_step(self.estimator, self.dt, self.sample_period)
+            self.estimator.check(self)
         self.controller.check(self)
 
     @property
@@ -357,7 +352,7 @@ class Scenario:
         return bool((self.sensors and self.sensors.random) or (self.wind and self.wind.random))
 
     def estimator_axes(self) -> tuple[bool, ...]:
-        """Which axes x, y, z, psi have an ESO."""
+        """Which axes x, y, z, psi have an estimator."""
         if self.estimator is None:
             return (False,) * 4
         return tuple(self.estimator.axis(j)[0] > 0 for j in range(4))

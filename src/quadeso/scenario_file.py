@@ -10,6 +10,8 @@ it belongs to, so a field added to a record is read and written without a change
 * ``"none"`` stands for None (TOML has no null): ``estimator = "none"``, ``omega_psi = "none"``.
 * The controller names its kind, the ``NAME`` of its block module, among the controllers of
   :data:`quadeso.blocks.control.CONTROLLERS`: ``[controller] kind = "dfl"`` or ``"pid"``.
+  The estimator names its kind the same way, among :func:`estimator_kinds`:
+  ``[estimator] kind = "linear-eso"`` (the default when ``kind`` is left out) or ``"ldo"``.
 * A key left out takes the record's default; an unknown key is an error.
 
 Every error is a :class:`quadeso.errors.ConfigError` whose message starts with the file, the
@@ -40,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.estimation_base import EstimatorSettings
 from quadeso.errors import ConfigError
 from quadeso.scenario import Scenario
 from quadeso.validation import show
@@ -48,7 +51,7 @@ NONE = "none"
 """How a file writes None."""
 
 KIND_KEY = "kind"
-"""Key of a controller table that names its kind."""
+"""Key of a controller or estimator table that names its kind."""
 
 COMMENT_WIDTH = 94
 """Width of the comment lines of the shipped files (without their prefix)."""
@@ -56,9 +59,20 @@ COMMENT_WIDTH = 94
 COMMENT_PREFIX = "# "
 """Prefix of the lines of a scenario embedded in a CSV file's comment."""
 
-__all__ = ["NONE", "controller_kinds", "dump_scenario", "embedded_scenario", "load_scenario",
-           "loads_scenario", "provenance", "scenario_comment", "scenario_from_dict",
-           "scenario_to_dict", "write_scenario"]
+__all__ = [
+    "NONE",
+    "controller_kinds",
+    "dump_scenario",
+    "embedded_scenario",
+    "estimator_kinds",
+    "load_scenario",
+    "loads_scenario",
+    "provenance",
+    "scenario_comment",
+    "scenario_from_dict",
+    "scenario_to_dict",
+    "write_scenario",
+]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -84,6 +98,18 @@ def controller_kinds() -> dict[str, type[ControllerParams]]:
         ctrl, _ = preset.make()
         out.setdefault(_kind_of_class(type(ctrl)), type(ctrl))
     return out
+
+
+@functools.cache
+def estimator_kinds() -> dict[str, type[EstimatorSettings]]:
+    """Every estimator record class a file may name, by its kind (its module's ``NAME``).
+
+    The first is the default of a table without ``kind`` (the linear ESO).
+    """
+    from quadeso.blocks.estimation import EsoSettings
+    from quadeso.blocks.estimation_ldo import LdoSettings
+
+    return {_kind_of_class(cls): cls for cls in (EsoSettings, LdoSettings)}
 
 
 def _kind_of(ctrl: ControllerParams) -> str:
@@ -382,6 +408,8 @@ def _build(hint: Any, value: Any, key: str, src: Source) -> Any:
         return None
     if isinstance(hint, type) and issubclass(hint, ControllerParams):
         return _build_controller(value, key, src, allows_none)
+    if isinstance(hint, type) and issubclass(hint, EstimatorSettings):
+        return _build_estimator(value, key, src, allows_none)
     if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return _build_record(hint, value, key, src, allows_none=allows_none)
     if typing.get_origin(hint) is tuple:
@@ -417,6 +445,21 @@ def _build_controller(value: Any, key: str, src: Source,
     if KIND_KEY not in value:
         raise src.error(key, f"needs {KIND_KEY} = one of {list(kinds)}")
     kind = value[KIND_KEY]
+    if not isinstance(kind, str) or kind not in kinds:
+        raise src.error(_child(key, KIND_KEY), f"must be one of {list(kinds)}, got {show(kind)}")
+    rest = {k: v for k, v in value.items() if k != KIND_KEY}
+    return _build_record(kinds[kind], rest, key, src, extra=(KIND_KEY,))
+
+
+def _build_estimator(value: Any, key: str, src: Source,
+                     allows_none: bool = False) -> EstimatorSettings:
+    kinds = estimator_kinds()
+    default = next(iter(kinds))
+    if not isinstance(value, dict):
+        raise src.error(key, f"must be a table of estimator settings ({KIND_KEY} = one of "
+                             f"{list(kinds)}, default {default!r})"
+                             f"{' or ' + repr(NONE) if allows_none else ''}, got {show(value)}")
+    kind = value.get(KIND_KEY, default)
     if not isinstance(kind, str) or kind not in kinds:
         raise src.error(_child(key, KIND_KEY), f"must be one of {list(kinds)}, got {show(kind)}")
     rest = {k: v for k, v in value.items() if k != KIND_KEY}
@@ -520,6 +563,8 @@ def _plain(value: Any) -> Any:
         out: dict[str, Any] = {}
         if isinstance(value, ControllerParams):
             out[KIND_KEY] = _kind_of(value)
+        elif isinstance(value, EstimatorSettings):
+            out[KIND_KEY] = _kind_of_class(type(value))
         for f in dataclasses.fields(value):
             if f.init:
                 out[f.name] = _plain(getattr(value, f.name))

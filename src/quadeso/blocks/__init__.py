@@ -23,12 +23,14 @@ sensing        ``measure(t, x, att, force, force_dot, p_plant, p, w, xm, att_m, 
 disturbance    ``begin_step(t, p, work)``, ``evaluate(t, x, p, work, force, torque, v_dist,
                force_dot, wind)``
 reference      ``begin_step(t, p, work)``, ``evaluate(t, p, work, ref)``
-estimation     ``start(xe, y, p)``, ``output(xe, p, w_hat, d_hat, has)``,
-               ``derivative(t, xe, y, v, fresh, p, dxe)``, ``advance(t, xe, y, v, fresh, p,
-               work)``
-control        ``output(t, xc, xm, att_m, oracle, w_hat, d_hat, has, ref, v_dist, p, work,
-               cmd, v, aux)``, ``applied(xc, cmd, u_lim, v, p, work, v_app)``,
-               ``derivative(xc, p, work, dxc)``, ``advance(xc, p, work, h)``
+estimation     ``start(xe, y, chain, p)``, ``output(xe, chain, p, w_hat, d_hat, has)``,
+               ``derivative(t, xe, y, chain, v, fresh, p, dxe)``, ``advance(t, xe, y, chain,
+               v, fresh, p, work)``; ``NEEDS_CHAIN`` says whether it reads ``chain``
+control        ``chain(t, xc, xm, att_m, oracle, p, work, chain)`` (the linearized system's
+               state, called only for an estimator that reads it), ``output(t, xc, xm, att_m,
+               oracle, w_hat, d_hat, has, ref, v_dist, p, work, cmd, v, aux)``,
+               ``applied(xc, cmd, u_lim, v, p, work, v_app)``, ``derivative(xc, p, work,
+               dxc)``, ``advance(xc, p, work, h)``
 metrics        ``derivative(t, y, ref, v, dq)``
 =============  =============================================================================
 """

@@ -28,17 +28,25 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from quadeso._jit import jit_inline
+from quadeso.blocks.estimation_base import EstimatorSettings
 from quadeso.design import eso_error_matrix, eso_gains
 from quadeso.errors import ConfigError
 from quadeso.signal_names import SignalInfo
 from quadeso.validation import check_enum, check_int, check_nonnegative, check_positive
 
+if TYPE_CHECKING:
+    from quadeso.scenario import Scenario
+
 KIND = "estimation"
 NAME = "linear-eso"
+
+NEEDS_CHAIN = False
+"""The ESO reads the measured outputs only, not the controller's chain state."""
 
 MAX_ORDER = 8
 """Largest ESO order per axis the packed representation holds."""
@@ -100,7 +108,7 @@ EULER_STABILITY_LIMIT = 2.0
 
 
 @dataclass(frozen=True, slots=True)
-class EsoSettings:
+class EsoSettings(EstimatorSettings):
     """Linear ESO (17)-(18) with bandwidth-parameterized gains (22)-(25).
 
     Attributes
@@ -144,6 +152,9 @@ class EsoSettings:
         own: with a measurement at every control sample it differs from ``hold`` (the
         forward-Euler or ZOH image of (17)) by its gains.  Not with ``ramp_time``.
     """
+
+    MODULE: ClassVar[str] = __name__
+    LABEL: ClassVar[str] = "ESO"
 
     omega_q: float = 70.0
     order_q: int = 5
@@ -218,6 +229,27 @@ class EsoSettings:
         if j < 3:
             return self.order_q, self.omega_q
         return (0, 0.0) if self.omega_psi is None else (self.order_psi, self.omega_psi)
+
+    @property
+    def estimates_outputs(self) -> bool:
+        """The ESO estimates the outputs' derivatives as well as the disturbance."""
+        return True
+
+    def check(self, scenario: Scenario) -> None:
+        """Refuse what the scenario cannot give: an initial state, a multi-rate mode, a step.
+
+        ESO init 'true' needs ideal conditions, multirate 'predict' sampled execution, and the
+        step must keep the observer's discretization stable.
+        """
+        if self.init is EsoInit.TRUE and not scenario.ideal:
+            raise ConfigError("ESO init 'true' computes the true lumped disturbance with the "
+                              "paper's model, exact only under ideal conditions (paper plant, "
+                              "ideal actuation and sensing, no wind or payload); use ESO init "
+                              "'zero' or 'measurement'")
+        if self.multirate is MultiRate.PREDICT and not scenario.sampled:
+            raise ConfigError("ESO multirate 'predict' corrects at the samples that bring a new "
+                              "measurement: it needs sampled execution (give a control_rate)")
+        check_step(self, scenario.dt, scenario.sample_period)
 
 
 PARAMS_DTYPE = np.dtype([
@@ -392,8 +424,11 @@ def init_work(p, w) -> None:
 
 
 @jit_inline
-def start(xe: np.ndarray, y: np.ndarray, p) -> None:
-    """At the first sample: y_hat = the measured outputs ``y`` when ``init`` is measurement."""
+def start(xe: np.ndarray, y: np.ndarray, chain: np.ndarray, p) -> None:
+    """At the first measurement: y_hat = the measured outputs ``y`` (init 'measurement').
+
+    ``chain`` is not read.
+    """
     if p["start_measured"]:
         for j in range(N_AXES):
             if p["order"][j] > 0:
@@ -401,7 +436,8 @@ def start(xe: np.ndarray, y: np.ndarray, p) -> None:
 
 
 @jit_inline
-def output(xe: np.ndarray, p, w_hat: np.ndarray, d_hat: np.ndarray, has: np.ndarray) -> None:
+def output(xe: np.ndarray, chain: np.ndarray, p, w_hat: np.ndarray, d_hat: np.ndarray,
+           has: np.ndarray) -> None:
     """Write the estimates: w_hat (4, 4) of [y, y', ...], d_hat (4,), has (4,) 1.0 or 0.0.
 
     w_hat is left at zero unless the parameter ``estimates`` asks for it; d_hat is limited to
@@ -436,12 +472,13 @@ def fal(e: float, alpha: float, delta: float) -> float:
 
 
 @jit_inline
-def derivative(t: float, xe: np.ndarray, y: np.ndarray, v: np.ndarray, fresh: np.ndarray, p,
-               dxe: np.ndarray) -> None:
+def derivative(t: float, xe: np.ndarray, y: np.ndarray, chain: np.ndarray, v: np.ndarray,
+               fresh: np.ndarray, p, dxe: np.ndarray) -> None:
     """Write d(x_hat)/dt of (17) at time ``t`` into ``dxe``.
 
     ``y`` (4,) are the measured outputs, ``v`` (4,) the inputs; the correction of each axis is
-    weighted by ``fresh`` (4,) (1.0: corrected, 0.0: prediction alone).
+    weighted by ``fresh`` (4,) (1.0: corrected, 0.0: prediction alone).  ``chain`` is not
+    read.
     """
     order = p["order"]
     beta = p["beta"]
@@ -470,8 +507,8 @@ def derivative(t: float, xe: np.ndarray, y: np.ndarray, v: np.ndarray, fresh: np
 
 
 @jit_inline
-def advance(t: float, xe: np.ndarray, y: np.ndarray, v: np.ndarray, fresh: np.ndarray, p,
-            w) -> None:
+def advance(t: float, xe: np.ndarray, y: np.ndarray, chain: np.ndarray, v: np.ndarray,
+            fresh: np.ndarray, p, w) -> None:
     """Advance ``xe`` from ``t`` over one sample period with y and v held.
 
     ZOH or Euler, see the module.  ``fresh`` (4,) is 1.0 for an output measured anew at this
@@ -491,7 +528,7 @@ def advance(t: float, xe: np.ndarray, y: np.ndarray, v: np.ndarray, fresh: np.nd
                 xe[base + i] += p["gain"][j, i] * innov
     if p["method"] == METHOD_EULER:
         deriv = w["deriv"]
-        derivative(t, xe, y, v, weight, p, deriv)
+        derivative(t, xe, y, chain, v, weight, p, deriv)
         h = p["h"]
         for i in range(N_STATE):
             xe[i] += h * deriv[i]
@@ -510,8 +547,12 @@ def advance(t: float, xe: np.ndarray, y: np.ndarray, v: np.ndarray, fresh: np.nd
             xe[base + i] = nxt[i]
 
 
-def check_step(settings: EsoSettings, dt: float, sample_period: float | None) -> None:
-    """Refuse a step at which the observer's discretization is unstable (ConfigError)."""
+def check_step(settings: EstimatorSettings, dt: float, sample_period: float | None) -> None:
+    """Refuse a step at which the observer's discretization is unstable (ConfigError).
+
+    For any estimator whose error poles sit at -omega on each axis (the ESO, the LDO), with
+    its ``axis`` and ``discretization``.
+    """
     for j in range(N_AXES):
         order, omega = settings.axis(j)
         if not order:
@@ -519,24 +560,28 @@ def check_step(settings: EsoSettings, dt: float, sample_period: float | None) ->
         name = "omega_q" if j < 3 else "omega_psi"
         if sample_period is None:
             if omega * dt >= RK4_REAL_STABILITY_LIMIT:
-                raise ConfigError(observer_step_error(dt, omega, name))
+                raise ConfigError(observer_step_error(dt, omega, name, settings.LABEL))
         elif (settings.discretization is Discretization.EULER
               and omega * sample_period >= EULER_STABILITY_LIMIT):
             raise ConfigError(
-                f"control period {sample_period:g} s is too long for the forward-Euler ESO "
-                f"with {name} = {omega:g} rad/s: omega*h = {omega * sample_period:.4g} >= 2, "
-                f"where Euler is unstable on the error dynamics; use a control rate above "
-                f"{omega / EULER_STABILITY_LIMIT:.4g} Hz or discretization 'zoh'")
+                f"control period {sample_period:g} s is too long for the forward-Euler "
+                f"{settings.LABEL} with {name} = {omega:g} rad/s: omega*h = "
+                f"{omega * sample_period:.4g} >= 2, where Euler is unstable on the error "
+                f"dynamics; use a control rate above {omega / EULER_STABILITY_LIMIT:.4g} Hz or "
+                f"discretization 'zoh'")
 
 
 RK4_REAL_STABILITY_LIMIT = 2.785293563405282
 """Classical RK4 is stable for h*lambda on the negative real axis down to -2.7853."""
 
 
-def observer_step_error(dt: float, omega: float, name: str) -> str:
-    """Message refusing an RK4 step ``dt`` at which the ESO of bandwidth ``omega`` is unstable."""
+def observer_step_error(dt: float, omega: float, name: str, label: str = "ESO") -> str:
+    """Message refusing an RK4 step ``dt`` at which an observer is unstable.
+
+    ``label`` names the observer (ESO, LDO), ``name`` its bandwidth field, ``omega`` its value.
+    """
     limit = RK4_REAL_STABILITY_LIMIT
-    return (f"dt = {dt:g} s is too large for the ESO bandwidth {name} = {omega:g} rad/s: "
+    return (f"dt = {dt:g} s is too large for the {label} bandwidth {name} = {omega:g} rad/s: "
             f"omega*dt = {omega * dt:.4g}, and RK4 is unstable on the observer's error dynamics "
             f"(all poles at -omega) beyond omega*dt = {limit:.4f}; use dt < {limit / omega:.4g} s")
 

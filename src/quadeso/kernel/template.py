@@ -3,13 +3,16 @@
 The loop in words (the ``SAMPLED`` constant is fixed when the source is generated, so numba
 compiles only the branch of the chosen execution):
 
-* continuous: at every RK4 stage, disturbance, reference, sensing, estimator output,
-  controller output, actuation, and the derivatives of plant, actuation, controller, estimator
-  and metrics.  State z = [plant | actuation | controller | estimator | metrics].
+* continuous: at every RK4 stage, disturbance, reference, sensing, (the controller's chain
+  state, for an estimator that reads it), estimator output, controller output, actuation, and
+  the derivatives of plant, actuation, controller, estimator and metrics.  State z = [plant |
+  actuation | controller | estimator | metrics].  The estimator starts (``E.start``) from the
+  first evaluation's measurement.
 * sampled: every ``n_sub`` steps (one control period h = n_sub dt), sensing (kept ``delay``
-  samples in a ring buffer), estimator output, controller output, then the controller and the
-  estimator advance their own discrete states over h; in between, RK4 integrates plant,
-  actuation and metrics with the command held (zero-order hold).  z = [plant | actuation |
+  samples in a ring buffer), (chain state,) estimator output (started at the first sample),
+  controller output, then the controller and the estimator advance their own discrete states
+  over h; in between, RK4 integrates plant, actuation and metrics with the command held
+  (zero-order hold).  z = [plant | actuation |
   metrics], s = [controller | estimator].
 
 Nothing here knows a block's layout: sizes come from the blocks' N_STATE, the bus carries the
@@ -44,6 +47,9 @@ import {control} as C
 import {metrics} as M
 
 SAMPLED = {sampled}
+CHAIN = E.NEEDS_CHAIN
+"""Whether the estimator reads the controller's chain state (a constant: numba compiles the
+call only for such an estimator)."""
 
 NP = P.N_STATE
 NA = A.N_STATE
@@ -76,7 +82,7 @@ BUS_DTYPE = np.dtype([
     ("w_hat", "f8", (4, 4)), ("d_hat", "f8", (4,)), ("has", "f8", (4,)),
     ("cmd", "f8", (4,)), ("v", "f8", (4,)), ("aux", "f8", (NAUX,)), ("u", "f8", (4,)),
     ("u_lim", "f8", (4,)), ("v_app", "f8", (4,)), ("wind", "f8", (3,)),
-    ("fresh", "f8", (4,)),
+    ("fresh", "f8", (4,)), ("chain", "f8", (4, 4)),
 ])
 
 SIG_U = 0
@@ -130,8 +136,12 @@ def new_scratch(pa, ps, pd, pr, pe, pc):
 
 
 @jit
-def rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we, wc, bus, dz):
-    """Continuous execution: dz/dt of the whole loop; returns the status."""
+def rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we, wc, bus, dz, first):
+    """Continuous execution: dz/dt of the whole loop; returns the status.
+
+    ``first``: the first evaluation of the run, at which the estimator starts from the first
+    measurement (``E.start`` writes its state in ``z``).
+    """
     x = z[0:NP]
     xa = z[OA:OA + NA]
     xc = z[OC:OC + NC]
@@ -142,7 +152,12 @@ def rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we, wc, bus, dz):
     R.evaluate(t, pr, wr, bus["ref"])
     SN.measure(t, x, bus["att"], bus["force"], bus["force_dot"], pp, ps, ws, bus["xm"],
                bus["att_m"], bus["oracle"], bus["fresh"])
-    E.output(xe, pe, bus["w_hat"], bus["d_hat"], bus["has"])
+    P.outputs(bus["xm"], bus["y"])
+    if CHAIN:
+        C.chain(t, xc, bus["xm"], bus["att_m"], bus["oracle"], pc, wc, bus["chain"])
+    if first:
+        E.start(xe, bus["y"], bus["chain"], pe)
+    E.output(xe, bus["chain"], pe, bus["w_hat"], bus["d_hat"], bus["has"])
     status = C.output(t, xc, bus["xm"], bus["att_m"], bus["oracle"], bus["w_hat"],
                       bus["d_hat"], bus["has"], bus["ref"], bus["v_dist"], pc, wc, bus["cmd"],
                       bus["v"], bus["aux"])
@@ -155,8 +170,8 @@ def rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we, wc, bus, dz):
     P.derivative(t, x, bus["att"], bus["u"], bus["force"], bus["torque"], pp, dz[0:NP])
     A.derivative(xa, bus["cmd"], pa, wa, dz[OA:OA + NA])
     C.derivative(xc, pc, wc, dz[OC:OC + NC])
-    P.outputs(bus["xm"], bus["y"])
-    E.derivative(t, xe, bus["y"], bus["v_app"], bus["fresh"], pe, dz[OE:OE + NE])
+    E.derivative(t, xe, bus["y"], bus["chain"], bus["v_app"], bus["fresh"], pe,
+                 dz[OE:OE + NE])
     P.outputs(x, bus["y_true"])
     M.derivative(t, bus["y_true"], bus["ref"], bus["v"], dz[OQ:OQ + NQ])
     return st.OK
@@ -204,16 +219,18 @@ def sample_into(t, z, s, k, delay, h, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr
     xc = s[OC:OC + NC]
     xe = s[OE:OE + NE]
     P.outputs(xm, bus["y"])
+    if CHAIN:
+        C.chain(t, xc, xm, att_m, oracle, pc, wc, bus["chain"])
     if k == 0:
-        E.start(xe, bus["y"], pe)
-    E.output(xe, pe, bus["w_hat"], bus["d_hat"], bus["has"])
+        E.start(xe, bus["y"], bus["chain"], pe)
+    E.output(xe, bus["chain"], pe, bus["w_hat"], bus["d_hat"], bus["has"])
     status = C.output(t, xc, xm, att_m, oracle, bus["w_hat"], bus["d_hat"], bus["has"],
                       bus["ref"], bus["v_dist"], pc, wc, bus["cmd"], bus["v"], bus["aux"])
     if status != st.OK:
         return status
     A.limited(bus["cmd"], pa, wa, bus["u_lim"])
     C.applied(xc, bus["cmd"], bus["u_lim"], bus["v"], pc, wc, bus["v_app"])
-    E.advance(t, xe, bus["y"], bus["v_app"], fresh, pe, we)
+    E.advance(t, xe, bus["y"], bus["chain"], bus["v_app"], fresh, pe, we)
     C.advance(xc, pc, wc, h)
     return st.OK
 
@@ -320,8 +337,11 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
                 status = plant_rhs_into(t + h, z_stage, pp, pa, pd, pr, wa, wd, wr, bus,
                                         k[stage])
             else:
+                first = n == 0 and stage == 0
                 status = rhs_into(t + h, z_stage, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we,
-                                  wc, bus, k[stage])
+                                  wc, bus, k[stage], first)
+                if first:
+                    copy_into(z, z_stage)  # the estimator's start, written by rhs_into
             if status != st.OK:
                 break
             if stage == 0:
@@ -389,7 +409,7 @@ def evaluate_continuous(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
     w = buf[0]
     dz = w["z_next"]
     status = rhs_into(t, z, pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], w["wa"], w["ws"],
-                      w["wd"], w["wr"], w["we"], w["wc"], w["bus"], dz)
+                      w["wd"], w["wr"], w["we"], w["wc"], w["bus"], dz, False)
     store_signals(w["bus"], out)
     return buf[0]["z_next"].copy(), status
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from quadeso.blocks.control import adrc, dfl, lqr, pid, se3
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.estimation import EsoSettings
+from quadeso.blocks.estimation_base import EstimatorSettings
+from quadeso.blocks.estimation_ldo import LdoSettings
 from quadeso.errors import ConfigError
 from quadeso.validation import show
 
@@ -27,20 +29,21 @@ class ControllerPreset:
 
     name: str
     description: str
-    make: Callable[..., tuple[ControllerParams, EsoSettings | None]]
+    make: Callable[..., tuple[ControllerParams, EstimatorSettings | None]]
     options: tuple[str, ...]
 
 
-def _dfl(compensate: bool, feedforward: bool = False
-         ) -> Callable[..., tuple[ControllerParams, EsoSettings | None]]:
-    def make(eso: EsoSettings | None = None, **options) -> tuple[ControllerParams,
-                                                                 EsoSettings | None]:
-        if eso is not None and not isinstance(eso, EsoSettings):
-            raise ConfigError(f"controller option eso must be an EsoSettings or None, got "
-                              f"{show(eso)}")
+def _dfl(compensate: bool, feedforward: bool = False, observer: type = EsoSettings,
+         option: str = "eso") -> Callable[..., tuple[ControllerParams, EstimatorSettings | None]]:
+    """Feedback linearization with the estimator ``observer``, given by the option ``option``."""
+    def make(**options) -> tuple[ControllerParams, EstimatorSettings | None]:
+        est = options.pop(option, None)
+        if est is not None and not isinstance(est, observer):
+            raise ConfigError(f"controller option {option} must be an {observer.__name__} or "
+                              f"None, got {show(est)}")
         options.setdefault("reference_feedforward", feedforward)
         ctrl = dfl.FeedbackLinearization(compensate=compensate, **options)
-        return ctrl, ((EsoSettings() if eso is None else eso) if ctrl.needs_estimator else None)
+        return ctrl, ((observer() if est is None else est) if ctrl.needs_estimator else None)
     return make
 
 
@@ -61,6 +64,7 @@ def _adrc(**options) -> tuple[ControllerParams, None]:
 
 
 _DFL_OPTIONS = ("eso", "gains", "feedback", "reference_feedforward", "model")
+_LDO_OPTIONS = ("ldo", "gains", "feedback", "reference_feedforward", "model")
 _PID_OPTIONS = ("position_bandwidth", "attitude_bandwidth", "yaw_bandwidth", "max_tilt",
                 "feedforward", "model")
 _LQR_OPTIONS = ("state_weights", "input_weights", "feedforward", "tilt_compensation",
@@ -78,6 +82,10 @@ CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
     ControllerPreset("sf-eso-ff", "SF-ESO with the flat-output reference feed-forward "
                      "(the reference's derivatives up to the fourth)", _dfl(True, True),
                      _DFL_OPTIONS),
+    ControllerPreset("sf-ldo", "dynamic feedback linearization, state feedback and "
+                     "compensation by a linear disturbance observer on the full linearized "
+                     "state (which it needs: ideal sensing and actuation only)",
+                     _dfl(True, observer=LdoSettings, option="ldo"), _LDO_OPTIONS),
     ControllerPreset("pid", "cascaded PID: position PID -> thrust and attitude targets -> "
                      "attitude PD", _pid, _PID_OPTIONS),
     ControllerPreset("lqr", "LQR on the hover linearization (Bryson's-rule weights), "
@@ -90,7 +98,8 @@ CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
 """Every controller quadeso can run, by the name the CLI and scenario files use."""
 
 
-def make_controller(name: str, **options) -> tuple[ControllerParams, EsoSettings | None]:
+def make_controller(name: str, **options) -> tuple[ControllerParams,
+                                                   EstimatorSettings | None]:
     """Controller (and estimator) of a registered name, with its options."""
     try:
         preset = CONTROLLERS[name]

@@ -410,3 +410,4 @@ def advance(xc: np.ndarray, p, work, h: float) -> None:
 
 # Interface functions this controller shares with others (the loop calls them by name).
 init_work = common.init_nothing
+chain = common.no_chain

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 if TYPE_CHECKING:
+    from quadeso.blocks.estimation_base import EstimatorSettings
     from quadeso.params import QuadrotorParams
     from quadeso.scenario import Scenario
 
@@ -47,6 +48,15 @@ class ControllerParams:
     def reads_estimates(self) -> bool:
         """Whether it reads the estimator's estimates of the outputs' derivatives (w_hat)."""
         return False
+
+    @property
+    def provides_chain(self) -> bool:
+        """Whether its module's ``chain`` writes the full state of its linearized system."""
+        return False
+
+    def label_for(self, estimator: EstimatorSettings | None) -> str:
+        """Name in tables and figures when run with ``estimator`` (by default :attr:`label`)."""
+        return self.label
 
     @property
     def needs_disturbance_rate(self) -> bool:

@@ -38,6 +38,15 @@ def no_state_advance(xc: np.ndarray, p, work, h: float) -> None:
 
 
 @jit_inline
+def no_chain(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np.ndarray, p,
+             work, w: np.ndarray) -> None:
+    """A controller without a linearized system: ``w`` is left as it is.
+
+    It stays zero; no estimator that reads it can be composed with such a controller.
+    """
+
+
+@jit_inline
 def clip(value: float, limit: float) -> float:
     """``value`` limited to [-limit, limit]."""
     return max(-limit, min(limit, value))
@@ -72,4 +81,4 @@ def thrust_and_tilt(a_x: float, a_y: float, a_z: float, att: np.ndarray, mass: f
 
 
 __all__ = ["MIN_TILT_COSINE", "MIN_VERTICAL_FRACTION", "applied_as_commanded", "clip",
-           "init_nothing", "no_state_advance", "no_state_derivative", "thrust_and_tilt"]
+           "init_nothing", "no_chain", "no_state_advance", "no_state_derivative", "thrust_and_tilt"]

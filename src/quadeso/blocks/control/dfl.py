@@ -40,6 +40,7 @@ from quadeso.states import S
 from quadeso.validation import check_enum
 
 if TYPE_CHECKING:
+    from quadeso.blocks.estimation_base import EstimatorSettings
     from quadeso.scenario import Scenario
 
 KIND = "control"
@@ -133,6 +134,17 @@ class FeedbackLinearization(ControllerParams):
         """Name in tables and figures: "SF" or "SF-ESO", "+FF" with reference feed-forward."""
         return ("SF-ESO" if self.compensate else "SF") + (
             "+FF" if self.reference_feedforward else "")
+
+    def label_for(self, estimator: EstimatorSettings | None) -> str:
+        """SF-ESO, or SF-LDO with a disturbance observer, the estimator's own label."""
+        if not self.compensate or estimator is None:
+            return self.label
+        return f"SF-{estimator.LABEL}" + ("+FF" if self.reference_feedforward else "")
+
+    @property
+    def provides_chain(self) -> bool:
+        """``chain`` writes the true linearized state (for a disturbance observer)."""
+        return True
 
     @property
     def needs_estimator(self) -> bool:
@@ -245,6 +257,50 @@ def init_work(p, w) -> None:
 
 
 @jit_inline
+def extended_state(xc: np.ndarray, xm: np.ndarray, att: np.ndarray, work) -> None:
+    """The extended state (9) into ``work["x"]``, R e3 and its Jacobians into ``work``."""
+    x = work["x"]
+    for i in range(6):
+        x[i] = xm[i]
+    x[S.ZETA] = xc[0]
+    x[S.XI] = xc[1]
+    for i in range(6):
+        x[S.PHI + i] = xm[6 + i]
+    thrust_direction_trig_into(att[0], att[1], att[2], att[3], att[4], att[5], work["r3"],
+                               work["jac"], work["hess"])
+
+
+@jit_inline
+def true_chain(oracle: np.ndarray, work, w: np.ndarray) -> None:
+    """The true [q, q', q'', q'''] (x, y, z) and [psi, psi'] into ``w`` (4, 4).
+
+    From the extended state of :func:`extended_state` and the oracle's force, force rate, mass
+    and gravity: q'' and q''' contain the external force and its rate.
+    """
+    truth = work["truth"]
+    truth[0] = oracle[6]
+    truth[4] = oracle[7]
+    x = work["x"]
+    translational_derivatives_into(x, oracle[0:3], oracle[3:6], truth, work["r3"], work["jac"],
+                                   w)
+    w[3, :] = 0.0
+    w[3, 0] = x[S.PSI]
+    w[3, 1] = x[S.DPSI]
+
+
+@jit_inline
+def chain(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np.ndarray, p,
+          work, w: np.ndarray) -> None:
+    """The full state of the linearized chains, [q, q', q'', q'''] and [psi, psi'], into ``w``.
+
+    The true state (with the oracle's force and force rate, see :func:`true_chain`), which a
+    disturbance observer on the linearized system reads; arguments as in :func:`output`.
+    """
+    extended_state(xc, xm, att, work)
+    true_chain(oracle, work, w)
+
+
+@jit_inline
 def output(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np.ndarray,
            w_hat: np.ndarray, d_hat: np.ndarray, has: np.ndarray, ref: np.ndarray,
            v_dist: np.ndarray, p, work, cmd: np.ndarray, v: np.ndarray, aux: np.ndarray) -> int:
@@ -279,29 +335,19 @@ def output(t: float, xc: np.ndarray, xm: np.ndarray, att: np.ndarray, oracle: np
         ``status.OK``, or the singularity that stopped the inner loop.
     """
     x = work["x"]
-    for i in range(6):
-        x[i] = xm[i]
-    x[S.ZETA] = xc[0]
-    x[S.XI] = xc[1]
-    for i in range(6):
-        x[S.PHI + i] = xm[6 + i]
+    extended_state(xc, xm, att, work)
     model = p["model"]
     feedback = p["feedback"]
     r3, jac, hess = work["r3"], work["jac"], work["hess"]
-    thrust_direction_trig_into(att[0], att[1], att[2], att[3], att[4], att[5], r3, jac, hess)
-
     w = work["w"]
     if feedback == FEEDBACK_TRUE:
-        truth = work["truth"]
-        truth[0] = oracle[6]
-        truth[4] = oracle[7]
-        translational_derivatives_into(x, oracle[0:3], oracle[3:6], truth, r3, jac, w)
+        true_chain(oracle, work, w)
     else:
         zero = work["zero"]
         translational_derivatives_into(x, zero, zero, model, r3, jac, w)
-    w[3, :] = 0.0
-    w[3, 0] = x[S.PSI]
-    w[3, 1] = x[S.DPSI]
+        w[3, :] = 0.0
+        w[3, 0] = x[S.PSI]
+        w[3, 1] = x[S.DPSI]
     if feedback == FEEDBACK_ESTIMATED:
         for j in range(4):
             if has[j] != 0.0:

@@ -445,3 +445,4 @@ init_work = common.init_nothing
 applied = common.applied_as_commanded
 derivative = common.no_state_derivative
 advance = common.no_state_advance
+chain = common.no_chain

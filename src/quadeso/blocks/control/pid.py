@@ -253,3 +253,4 @@ def advance(xc: np.ndarray, p, work, h: float) -> None:
 # Interface functions this controller shares with others (the loop calls them by name).
 init_work = common.init_nothing
 applied = common.applied_as_commanded
+chain = common.no_chain
