@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from quadeso.blocks import control
-from quadeso.compose import composition
+from quadeso.compose import composition, pack
 from quadeso.disturbances import no_disturbance
 from quadeso.experiments import experiment_config
 from quadeso.kernel.build import cache_dir, kernel_for
@@ -129,3 +129,22 @@ def test_a_new_controller_is_one_module_and_one_registration(tmp_path, monkeypat
     (tmp_path / "hold_controller.py").write_text(textwrap.dedent(HOLD_MODULE) + "\n# edited\n")
     assert kernel_name(comp) != before
     sys.modules.pop("hold_controller", None)
+
+
+@pytest.mark.parametrize("sampled", [False, True])
+def test_the_big_pieces_of_a_loop_are_compiled_once(sampled):
+    # Each evaluation outside the loop (solve_ivp's right-hand side, the estimator's start,
+    # evaluate) passes the argument types the loop passes, so numba compiles the right-hand
+    # side and the control sample once per loop, not once per caller or literal argument.
+    extra = {"execution": "sampled", "control_rate": 500.0} if sampled else {}
+    sc = experiment_config("hover", "sf-eso", duration=0.5, **extra)
+    simulate(sc)
+    kernel = kernel_for(composition(sc))
+    p = pack(sc, kernel)
+    args = p.args()
+    kernel.evaluate(0.1, p.z0, p.s0, *args, kernel.scratch(*args[1:]), np.zeros(kernel.N_SIG))
+    if not sampled:
+        simulate(sc, "solve_ivp")
+    piece = kernel.sample_into if sampled else kernel.rhs_into
+    assert len(piece.signatures) == 1
+    assert len(kernel.integrate.signatures) == 1

@@ -194,3 +194,21 @@ def test_every_estimator_starts_from_the_first_measurement_in_a_batch():
         single = simulate(base.with_(initial=InitialCondition(position=tuple(p))))
         assert single.signals["estimation.x_0"][0] == p[0]
         assert out.metrics(i).iae["x"] == pytest.approx(single.metrics.iae["x"], rel=1e-12)
+
+
+@pytest.mark.parametrize(("controller", "options"), [
+    ("sf-ldo", {}), ("sf-eso", {"eso_init": EsoInit.MEASUREMENT})])
+def test_every_engine_starts_the_estimator_from_the_first_measurement(controller, options):
+    # From x = 0.5: the ESO's start sets y_hat(0) = 0.5, the LDO's d_hat(0) = 0; solve_ivp
+    # integrates outside the kernel and must start the same way.
+    cfg = experiment_config("hover", controller, duration=2.0,
+                            initial=InitialCondition(position=(0.5, 0.0, 0.0)), **options)
+    runs = {e: simulate(cfg, e) for e in ("compiled", "reference", "solve_ivp")}
+    for r in runs.values():
+        assert r.status is Status.OK
+        assert r.d_hat[0, 0] == 0.0
+    for a in "xyz":
+        assert runs["reference"].metrics.iae[a] == pytest.approx(
+            runs["compiled"].metrics.iae[a], rel=1e-12)
+        assert runs["solve_ivp"].metrics.iae[a] == pytest.approx(
+            runs["compiled"].metrics.iae[a], rel=1e-4)

@@ -251,7 +251,7 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
     # Evaluated on every RK4 grid point, so that max |e| is taken on the same grid as there.
     grid = np.arange(scenario.n_steps + 1) * scenario.dt
     grid[-1] = min(grid[-1], scenario.duration)
-    z0 = packed.z0
+    z0 = kernel.started(packed.z0, *args)  # the estimator's start, as the kernel's own RK4
     status, t_stop = Status.OK, scenario.duration
     try:
         sol = solve_ivp(fun, (0.0, scenario.duration), z0, method=method, t_eval=grid,

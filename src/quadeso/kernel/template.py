@@ -306,7 +306,9 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
     n_stored = 0
     status = st.OK
     steps_done = 0
-    k_sample = 0
+    # An int64 from the start: a literal 0 would have numba compile sample_into twice, for
+    # the literal and for int64 (half of a sampled loop's compile time).
+    k_sample = np.int64(0)
     for n in range(n_steps + 1):
         steps_done = n
         if n & check_mask == 0:
@@ -387,18 +389,41 @@ def scratch(pa, ps, pd, pr, pe, pc):
 
 
 @jit
+def started(z0, pp, pa, ps, pd, pr, pe, pc):
+    """Continuous execution: ``z0`` after the estimator's start from the first measurement.
+
+    What :func:`integrate` does at its first evaluation, for integrators outside the kernel
+    (solve_ivp); parameters as in :func:`integrate`.
+    """
+    buf = new_scratch(pa[0], ps[0], pd[0], pr[0], pe[0], pc[0])
+    w = buf[0]
+    D.begin_step(0.0, pd[0], w["wd"])
+    R.begin_step(0.0, pr[0], w["wr"])
+    z = w["z_stage"]
+    copy_into(z, z0)
+    rhs_into(0.0, z, pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], w["wa"], w["ws"], w["wd"],
+             w["wr"], w["we"], w["wc"], w["bus"], w["k"][0], np.bool_(True))
+    return buf[0]["z_stage"].copy()
+
+
+# The evaluations below pass the compiled pieces arguments of the types integrate passes
+# (record fields, non-literal numbers), so that they reuse its compiled rhs_into and
+# sample_into instead of compiling them again.
+
+
+@jit
 def evaluate_sampled(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
     """:func:`evaluate` of sampled execution."""
     w = buf[0]
-    dz = w["z_next"]
+    copy_into(w["z"], z)
+    copy_into(w["s"], s)
     hist = np.zeros((1, NM))
-    s_copy = s.copy()
-    status = sample_into(t, z, s_copy, 0, 0, 0.0, pp[0], pa[0], ps[0], pd[0], pr[0], pe[0],
-                         pc[0], w["wa"], w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"],
-                         hist)
+    status = sample_into(t, w["z"], w["s"], np.int64(0), np.int64(0), 0.0, pp[0], pa[0], ps[0],
+                         pd[0], pr[0], pe[0], pc[0], w["wa"], w["ws"], w["wd"], w["wr"],
+                         w["we"], w["wc"], w["bus"], hist)
     if status == st.OK:
-        status = plant_rhs_into(t, z, pp[0], pa[0], pd[0], pr[0], w["wa"], w["wd"], w["wr"],
-                                w["bus"], dz)
+        status = plant_rhs_into(t, w["z"], pp[0], pa[0], pd[0], pr[0], w["wa"], w["wd"],
+                                w["wr"], w["bus"], w["z_next"])
     store_signals(w["bus"], out)
     return buf[0]["z_next"].copy(), status
 
@@ -407,11 +432,12 @@ def evaluate_sampled(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
 def evaluate_continuous(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
     """:func:`evaluate` of continuous execution."""
     w = buf[0]
-    dz = w["z_next"]
-    status = rhs_into(t, z, pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0], w["wa"], w["ws"],
-                      w["wd"], w["wr"], w["we"], w["wc"], w["bus"], dz, False)
+    copy_into(w["z_stage"], z)
+    status = rhs_into(t, w["z_stage"], pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0],
+                      w["wa"], w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"], w["k"][0],
+                      np.bool_(False))
     store_signals(w["bus"], out)
-    return buf[0]["z_next"].copy(), status
+    return buf[0]["k"][0].copy(), status
 
 
 evaluate = evaluate_sampled if SAMPLED else evaluate_continuous
