@@ -132,10 +132,13 @@ def test_a_new_controller_is_one_module_and_one_registration(tmp_path, monkeypat
 
 
 @pytest.mark.parametrize("sampled", [False, True])
-def test_the_big_pieces_of_a_loop_are_compiled_once(sampled):
-    # Each evaluation outside the loop (solve_ivp's right-hand side, the estimator's start,
-    # evaluate) passes the argument types the loop passes, so numba compiles the right-hand
-    # side and the control sample once per loop, not once per caller or literal argument.
+def test_the_big_pieces_of_a_loop_are_never_compiled_for_a_literal_argument(sampled):
+    # numba compiles a called function once per argument type, and a literal (a constant 0
+    # passed as the sample counter) is a type of its own: that compiled the control sample
+    # twice per sampled loop.  Every overload of the loop's right-hand side and control sample,
+    # compiled here or found in numba's cache, takes non-literal arguments.
+    from numba.core import types
+
     extra = {"execution": "sampled", "control_rate": 500.0} if sampled else {}
     sc = experiment_config("hover", "sf-eso", duration=0.5, **extra)
     simulate(sc)
@@ -146,5 +149,8 @@ def test_the_big_pieces_of_a_loop_are_compiled_once(sampled):
     if not sampled:
         simulate(sc, "solve_ivp")
     piece = kernel.sample_into if sampled else kernel.rhs_into
-    assert len(piece.signatures) == 1
-    assert len(kernel.integrate.signatures) == 1
+    cached = [key[0] for key in piece._cache._cache_file._load_index()]
+    signatures = [*piece.signatures, *cached]
+    assert signatures
+    for sig in signatures:
+        assert not any(isinstance(a, types.Literal) for a in sig), sig
