@@ -243,3 +243,16 @@ def test_without_omega_d_the_papers_attitude_gains_leave_the_position_loop_undam
         errors[name] = np.max(np.abs(r.error[last, 0]))
     assert errors["lee"] > 0.003
     assert errors["default"] < 1e-5
+
+
+def test_the_default_torque_map_follows_the_plant_model():
+    runs = {}
+    for plant_model in ("paper", "rigid-body"):
+        for torque_model in (None, "paper", "rigid-body"):
+            sc = experiment_config("hover", "se3", plant_model=plant_model,
+                                   torque_model=torque_model, duration=2.0)
+            runs[plant_model, torque_model] = simulate(sc).metrics.iae
+    for plant_model in ("paper", "rigid-body"):
+        assert runs[plant_model, None] == runs[plant_model, plant_model]
+    # the two maps differ where the plants differ: the wrong one is a model error
+    assert runs["rigid-body", None]["x"] != runs["rigid-body", "paper"]["x"]

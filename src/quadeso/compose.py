@@ -97,7 +97,8 @@ def pack_params(scenario: Scenario) -> dict[str, np.ndarray]:
         "estimation": estimation_module(scenario).pack(
             scenario.estimator, scenario.sample_period, scenario.controller.reads_estimates,
             scenario.measurement_every),
-        "control": scenario.controller.pack(scenario.plant, scenario.estimator_axes()),
+        "control": scenario.controller.for_scenario(scenario).pack(
+            scenario.plant, scenario.estimator_axes()),
     }
 
 

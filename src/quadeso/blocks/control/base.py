@@ -67,6 +67,13 @@ class ControllerParams:
         """The 0-d parameter record of the block module."""
         raise NotImplementedError
 
+    def for_scenario(self, scenario: Scenario) -> ControllerParams:
+        """The record to pack for ``scenario``: itself, or with its options resolved.
+
+        An option may follow the scenario (SE(3)'s torque map follows the plant model).
+        """
+        return self
+
     def initial_state(self, scenario: Scenario) -> np.ndarray:
         """The controller's own state at t = 0."""
         raise NotImplementedError

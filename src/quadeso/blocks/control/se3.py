@@ -65,7 +65,7 @@ The controller has no state of its own and reads no estimator.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 from typing import TYPE_CHECKING, ClassVar
 
@@ -155,9 +155,10 @@ class GeometricSE3(ControllerParams):
         k_Omega [N m s] (default 2 I_x omega_a).
     max_tilt : float
         Largest angle of the desired force from the vertical [rad], in (0, pi/2).
-    torque_model : TorqueModel
+    torque_model : TorqueModel or None
         ``paper`` for the paper plant, ``rigid-body`` for the rigid-body plant (the torques
-        M themselves).
+        M themselves); None (default): the one of the scenario's plant model.  Naming the
+        other one runs the law with the wrong torque map, a model error of its own.
     model : QuadrotorParams or None
         Mass, inertia and gravity the law uses; None means the plant's.
     """
@@ -169,7 +170,7 @@ class GeometricSE3(ControllerParams):
     attitude_gain: float = DEFAULT_ATTITUDE_GAIN
     rate_gain: float = DEFAULT_RATE_GAIN
     max_tilt: float = 1.2
-    torque_model: TorqueModel = TorqueModel.PAPER
+    torque_model: TorqueModel | None = None
     model: QuadrotorParams | None = None
 
     def __post_init__(self) -> None:
@@ -182,8 +183,9 @@ class GeometricSE3(ControllerParams):
         if tilt >= math.pi / 2:
             raise ConfigError(f"SE3 max_tilt must be below pi/2 rad, got {self.max_tilt!r}")
         object.__setattr__(self, "max_tilt", tilt)
-        object.__setattr__(self, "torque_model",
-                           check_enum("SE3 torque_model", self.torque_model, TorqueModel))
+        if self.torque_model is not None:
+            object.__setattr__(self, "torque_model", check_enum(
+                "SE3 torque_model", self.torque_model, TorqueModel))
         if self.model is not None and not isinstance(self.model, QuadrotorParams):
             raise ConfigError(f"SE3 model must be a QuadrotorParams or None, got "
                               f"{self.model!r}")
@@ -198,8 +200,17 @@ class GeometricSE3(ControllerParams):
         """x_d, x_d' and x_d'' (and the yaw)."""
         return 2
 
+    def for_scenario(self, scenario: Scenario) -> GeometricSE3:
+        """With ``torque_model`` None, the torque map of the scenario's plant model."""
+        if self.torque_model is not None:
+            return self
+        from quadeso.scenario import PlantModel  # the scenario module imports this one
+
+        rigid = scenario.plant_model is PlantModel.RIGID_BODY
+        return replace(self, torque_model=TorqueModel.RIGID_BODY if rigid else TorqueModel.PAPER)
+
     def pack(self, plant: QuadrotorParams, estimator_axes: tuple[bool, ...]) -> np.ndarray:
-        """The 0-d parameter record."""
+        """The 0-d parameter record (``torque_model`` None packs the paper plant's map)."""
         rec = np.zeros((), dtype=PARAMS_DTYPE)
         rec["kx"], rec["kv"], rec["kr"], rec["kw"] = (
             self.position_gain, self.velocity_gain, self.attitude_gain, self.rate_gain)
@@ -207,8 +218,8 @@ class GeometricSE3(ControllerParams):
         rec["mass"], rec["ixx"], rec["iyy"], rec["izz"], rec["gravity"] = (
             model.mass, model.ixx, model.iyy, model.izz, model.gravity)
         rec["tan_max_tilt"] = math.tan(self.max_tilt)
-        rec["torque_model"] = (TORQUE_PAPER if self.torque_model is TorqueModel.PAPER
-                               else TORQUE_RIGID_BODY)
+        rec["torque_model"] = (TORQUE_RIGID_BODY if self.torque_model is TorqueModel.RIGID_BODY
+                               else TORQUE_PAPER)
         return rec
 
     def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
