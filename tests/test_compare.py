@@ -72,6 +72,8 @@ def test_a_scenario_file_keeps_its_settings_and_swaps_the_controller():
     assert sc.controller == want.controller and sc.estimator is None
     assert sc.disturbance == want.disturbance and sc.duration == want.duration
     assert case.build("sf-eso") == experiment_config("hover", "sf-eso")
+    # the file's ESO settings are kept for an ESO only: sf-ldo keeps its own observer
+    assert case.build("sf-ldo") == experiment_config("hover", "sf-ldo")
 
 
 @pytest.mark.parametrize(("args", "needle"), [

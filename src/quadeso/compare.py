@@ -64,8 +64,8 @@ def _file_case(path: Path) -> Case:
         if not base.ideal and "feedback" in CONTROLLERS[controller].options:
             options["feedback"] = "estimated"
         ctrl, eso = make_controller(controller, **options)
-        if eso is not None and base.estimator is not None:
-            eso = base.estimator  # keep the file's observer settings
+        if eso is not None and type(base.estimator) is type(eso):
+            eso = base.estimator  # keep the file's observer settings (same kind only)
         return replace(base, controller=ctrl, estimator=eso)
 
     return Case(path.stem, build)
