@@ -234,7 +234,10 @@ def test_an_absurd_thrust_is_run_and_reported_as_diverged(engine, capsys):
     captured = capsys.readouterr()
     assert code == 3
     assert "diverged" in captured.out and "Traceback" not in captured.err
-    assert captured.err.strip() == ""
+    # nothing on stderr but, on a loop's first use, the notice that it compiles
+    notices = [line for line in captured.err.splitlines()
+               if line.strip() and not line.startswith("quadeso: compiling the closed loop")]
+    assert notices == []
 
 
 def test_a_run_that_stops_at_once_prints_no_nan(capsys):

@@ -12,8 +12,7 @@ compiles only the branch of the chosen execution):
   samples in a ring buffer), (chain state,) estimator output (started at the first sample),
   controller output, then the controller and the estimator advance their own discrete states
   over h; in between, RK4 integrates plant, actuation and metrics with the command held
-  (zero-order hold).  z = [plant | actuation |
-  metrics], s = [controller | estimator].
+  (zero-order hold).  z = [plant | actuation | metrics], s = [controller | estimator].
 
 Nothing here knows a block's layout: sizes come from the blocks' N_STATE, the bus carries the
 signals of the fixed interface (see :mod:`quadeso.blocks`).
