@@ -100,16 +100,15 @@ def controller_kinds() -> dict[str, type[ControllerParams]]:
     return out
 
 
-@functools.cache
 def estimator_kinds() -> dict[str, type[EstimatorSettings]]:
     """Every estimator record class a file may name, by its kind (its module's ``NAME``).
 
-    The first is the default of a table without ``kind`` (the linear ESO).
+    From :data:`quadeso.blocks.estimators.ESTIMATORS`; the first is the default of a table
+    without ``kind`` (the linear ESO).
     """
-    from quadeso.blocks.estimation import EsoSettings
-    from quadeso.blocks.estimation_ldo import LdoSettings
+    from quadeso.blocks.estimators import ESTIMATORS  # imported here: it loads numba
 
-    return {_kind_of_class(cls): cls for cls in (EsoSettings, LdoSettings)}
+    return ESTIMATORS
 
 
 def _kind_of(ctrl: ControllerParams) -> str:
