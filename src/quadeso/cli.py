@@ -348,8 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "x, y, z), thrust_effort torque_effort saturated_s (default: all, "
                         "ranked by iae)")
     p.add_argument("--omega-q", type=_number("positive"), default=None, metavar="W",
-                   help="ESO bandwidth [rad/s] of every controller that runs an ESO (default: "
-                        "each case's, the paper's 70)")
+                   help="observer bandwidth [rad/s] of every controller that runs one: the "
+                        "ESO's omega_q, the LDO's lambda (default: each case's, the paper's 70)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write compare.md, compare.csv, compare.json and one figure per case "
                         "with the responses overlaid (default: print only)")

@@ -72,9 +72,10 @@ def _file_case(path: Path) -> Case:
 
 
 def with_bandwidth(case: Case, omega_q: float) -> Case:
-    """``case`` with the ESO bandwidth ``omega_q`` [rad/s] for every controller that runs one.
+    """``case`` with observer bandwidth ``omega_q`` [rad/s] for every controller that runs one.
 
-    The translational bandwidth is set; the yaw ESO, if any, keeps its own.
+    The ESO's omega_q or the LDO's lambda: the translational bandwidth is set, and the yaw
+    observer, if any, keeps its own.
     """
     def build(controller: str) -> Scenario:
         sc = case.build(controller)

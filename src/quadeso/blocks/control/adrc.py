@@ -79,7 +79,7 @@ from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.actuators import reference_rotors
 from quadeso.blocks.control import common
-from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.control.base import ControllerParams, follow_plant_fields
 from quadeso.blocks.control.common import clip as _clip
 from quadeso.blocks.estimation import RK4_REAL_STABILITY_LIMIT
 from quadeso.design import rk4_amplification
@@ -160,6 +160,7 @@ class LinearADRC(ControllerParams):
     """
 
     MODULE: ClassVar[str] = __name__
+    LABEL: ClassVar[str] = "ADRC"
 
     position_bandwidth: float = DEFAULT_POSITION_BANDWIDTH
     position_observer_bandwidth: float = OBSERVER_FACTOR * DEFAULT_POSITION_BANDWIDTH
@@ -183,14 +184,7 @@ class LinearADRC(ControllerParams):
         object.__setattr__(self, "max_tilt", tilt)
         object.__setattr__(self, "actuator_lag", check_nonnegative(
             "ADRC actuator_lag", self.actuator_lag, unit="s"))
-        if self.model is not None and not isinstance(self.model, QuadrotorParams):
-            raise ConfigError(f"ADRC model must be a QuadrotorParams or None, got "
-                              f"{self.model!r}")
-
-    @property
-    def label(self) -> str:
-        """Name in tables and figures."""
-        return "ADRC"
+        self.check_model("ADRC")
 
     @property
     def reference_order(self) -> int:
@@ -219,9 +213,7 @@ class LinearADRC(ControllerParams):
 
     def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
         """With no model of its own, the controller's mass and inertia are the plant's."""
-        if self.model is None:
-            for name in ("mass", "ixx", "iyy", "izz", "gravity"):
-                records[name] = plant_records[name]
+        follow_plant_fields(self, records, plant_records)
 
     def initial_state(self, scenario: Scenario) -> np.ndarray:
         """The state at t = 0: level and at rest at the initial position and yaw.

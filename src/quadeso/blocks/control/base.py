@@ -6,10 +6,15 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
+from quadeso.errors import ConfigError
+from quadeso.params import QuadrotorParams
+
 if TYPE_CHECKING:
     from quadeso.blocks.estimation_base import EstimatorSettings
-    from quadeso.params import QuadrotorParams
     from quadeso.scenario import Scenario
+
+MODEL_FIELDS = ("mass", "ixx", "iyy", "izz", "gravity")
+"""Fields of a controller record that hold its model, named as the plant record's."""
 
 
 class ControllerParams:
@@ -24,10 +29,20 @@ class ControllerParams:
     MODULE: ClassVar[str]
     """Import path of the block module with the compiled functions."""
 
+    LABEL: ClassVar[str]
+    """Name in tables and figures (a record whose name depends on its options overrides
+    :attr:`label` instead)."""
+
     @property
     def label(self) -> str:
         """Name in tables and figures."""
-        raise NotImplementedError
+        return self.LABEL
+
+    def check_model(self, who: str) -> None:
+        """Refuse a ``model`` field that is neither None nor a QuadrotorParams (ConfigError)."""
+        model = getattr(self, "model", None)
+        if model is not None and not isinstance(model, QuadrotorParams):
+            raise ConfigError(f"{who} model must be a QuadrotorParams or None, got {model!r}")
 
     @property
     def needs_estimator(self) -> bool:
@@ -88,3 +103,14 @@ class ControllerParams:
 
     def check(self, scenario: Scenario) -> None:
         """Raise ConfigError if the controller cannot run in ``scenario`` (e.g. its step)."""
+
+
+def follow_plant_fields(ctrl: ControllerParams, records: np.ndarray,
+                        plant_records: np.ndarray) -> None:
+    """:meth:`ControllerParams.follow_plant` for a record that keeps its model in MODEL_FIELDS.
+
+    With no model of its own (``model`` None), the fields take the plant's values.
+    """
+    if getattr(ctrl, "model", None) is None:
+        for name in MODEL_FIELDS:
+            records[name] = plant_records[name]

@@ -25,7 +25,7 @@ import numpy as np
 
 from quadeso import status as st
 from quadeso._jit import jit_inline
-from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.control.base import MODEL_FIELDS, ControllerParams
 from quadeso.design import PAPER_GAINS, StateFeedbackGains, closed_loop_poles, rk4_amplification
 from quadeso.dynamics import (
     linearizing_input_into,
@@ -124,9 +124,7 @@ class FeedbackLinearization(ControllerParams):
         if not isinstance(self.gains, StateFeedbackGains):
             raise ConfigError(f"controller gains must be a StateFeedbackGains, got "
                               f"{self.gains!r}")
-        if self.model is not None and not isinstance(self.model, QuadrotorParams):
-            raise ConfigError(f"controller model must be a QuadrotorParams or None, got "
-                              f"{self.model!r}")
+        self.check_model("controller")
         object.__setattr__(self, "feedback", check_enum("feedback", self.feedback, Feedback))
 
     @property
@@ -182,7 +180,7 @@ class FeedbackLinearization(ControllerParams):
     def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
         """With no model of its own, the controller's model is the (varied) plant."""
         if self.model is None:
-            for i, name in enumerate(("mass", "ixx", "iyy", "izz", "gravity")):
+            for i, name in enumerate(MODEL_FIELDS):
                 records["model"][:, i] = plant_records[name]
 
     def check(self, scenario: Scenario) -> None:

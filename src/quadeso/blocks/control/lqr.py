@@ -61,7 +61,7 @@ import numpy as np
 from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.blocks.control import common
-from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.control.base import MODEL_FIELDS, ControllerParams
 from quadeso.blocks.control.common import clip as _clip
 from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
@@ -231,6 +231,7 @@ class HoverLQR(ControllerParams):
     """
 
     MODULE: ClassVar[str] = __name__
+    LABEL: ClassVar[str] = "LQR"
 
     state_weights: tuple[float, ...] = DEFAULT_STATE_WEIGHTS
     input_weights: tuple[float, ...] = DEFAULT_INPUT_WEIGHTS
@@ -262,16 +263,9 @@ class HoverLQR(ControllerParams):
         if tilt >= math.pi / 2:
             raise ConfigError(f"LQR max_tilt must be below pi/2 rad, got {self.max_tilt!r}")
         object.__setattr__(self, "max_tilt", tilt)
-        if self.model is not None and not isinstance(self.model, QuadrotorParams):
-            raise ConfigError(f"LQR model must be a QuadrotorParams or None, got "
-                              f"{self.model!r}")
+        self.check_model("LQR")
         if self.model is not None:
             self.design(self.model)  # refuse weights without a stable design now
-
-    @property
-    def label(self) -> str:
-        """Name in tables and figures."""
-        return "LQR"
 
     @property
     def reference_order(self) -> int:
@@ -301,7 +295,7 @@ class HoverLQR(ControllerParams):
         """With no model of its own, redesign for each (varied) plant of a batch."""
         if self.model is not None:
             return
-        names = ("mass", "ixx", "iyy", "izz", "gravity")
+        names = MODEL_FIELDS
         for i in range(records.shape[0]):
             plant = QuadrotorParams(*(float(plant_records[n][i]) for n in names))
             records["gain"][i] = self.design(plant).gain

@@ -38,7 +38,7 @@ import numpy as np
 from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.blocks.control import common
-from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.control.base import ControllerParams, follow_plant_fields
 from quadeso.blocks.control.common import clip as _clip
 from quadeso.blocks.estimation import RK4_REAL_STABILITY_LIMIT
 from quadeso.errors import ConfigError
@@ -95,6 +95,7 @@ class CascadedPID(ControllerParams):
     """
 
     MODULE: ClassVar[str] = __name__
+    LABEL: ClassVar[str] = "PID"
 
     position_bandwidth: float = 3.0
     attitude_bandwidth: float = 20.0
@@ -118,14 +119,7 @@ class CascadedPID(ControllerParams):
         if not isinstance(self.feedforward, bool | np.bool_):
             raise ConfigError(f"PID feedforward must be True or False, got "
                               f"{self.feedforward!r}")
-        if self.model is not None and not isinstance(self.model, QuadrotorParams):
-            raise ConfigError(f"PID model must be a QuadrotorParams or None, got "
-                              f"{self.model!r}")
-
-    @property
-    def label(self) -> str:
-        """Name in tables and figures."""
-        return "PID"
+        self.check_model("PID")
 
     @property
     def reference_order(self) -> int:
@@ -152,9 +146,7 @@ class CascadedPID(ControllerParams):
 
     def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
         """With no model of its own, the controller's mass and inertia are the plant's."""
-        if self.model is None:
-            for name in ("mass", "ixx", "iyy", "izz", "gravity"):
-                records[name] = plant_records[name]
+        follow_plant_fields(self, records, plant_records)
 
     def initial_state(self, scenario: Scenario) -> np.ndarray:
         """Integrators start at zero."""

@@ -74,7 +74,7 @@ import numpy as np
 from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.blocks.control import common
-from quadeso.blocks.control.base import ControllerParams
+from quadeso.blocks.control.base import ControllerParams, follow_plant_fields
 from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
@@ -164,6 +164,7 @@ class GeometricSE3(ControllerParams):
     """
 
     MODULE: ClassVar[str] = __name__
+    LABEL: ClassVar[str] = "SE3"
 
     position_gain: float = DEFAULT_POSITION_GAIN
     velocity_gain: float = DEFAULT_VELOCITY_GAIN
@@ -186,14 +187,7 @@ class GeometricSE3(ControllerParams):
         if self.torque_model is not None:
             object.__setattr__(self, "torque_model", check_enum(
                 "SE3 torque_model", self.torque_model, TorqueModel))
-        if self.model is not None and not isinstance(self.model, QuadrotorParams):
-            raise ConfigError(f"SE3 model must be a QuadrotorParams or None, got "
-                              f"{self.model!r}")
-
-    @property
-    def label(self) -> str:
-        """Name in tables and figures."""
-        return "SE3"
+        self.check_model("SE3")
 
     @property
     def reference_order(self) -> int:
@@ -224,9 +218,7 @@ class GeometricSE3(ControllerParams):
 
     def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
         """With no model of its own, the controller's mass and inertia are the plant's."""
-        if self.model is None:
-            for name in ("mass", "ixx", "iyy", "izz", "gravity"):
-                records[name] = plant_records[name]
+        follow_plant_fields(self, records, plant_records)
 
     def initial_state(self, scenario: Scenario) -> np.ndarray:
         """No state."""
