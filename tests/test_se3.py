@@ -156,7 +156,7 @@ def _run_from_attitude(sc, phi, theta):
     rec_z = np.zeros((n + 1, kernel.NZ))
     rec_s = np.zeros((n + 1, kernel.NS))
     rec_sig = np.zeros((n + 1, kernel.N_SIG))
-    code, steps, *_ = kernel.integrate(*packed.args(), z0, packed.s0, sc.dt, n, 1, 0, -1,
+    code, steps, *_ = kernel.integrate(*packed.args(), z0, packed.s0, sc.dt, n, 1, 0,
                                       1, rec_z, rec_s, rec_sig, new_control(1), 0)
     assert code == 0 and steps == n
     return signal_table(kernel, importlib.import_module(sc.controller.MODULE), rec_z, rec_s,

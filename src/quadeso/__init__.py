@@ -18,7 +18,8 @@ import types
 __version__ = "0.2.0"
 
 _SOURCES: dict[str, tuple[str, ...]] = {
-    "quadeso.batch": ("VARYING", "Batch", "BatchResult", "run_batch"),
+    "quadeso.batch": ("Batch", "BatchResult", "run_batch"),
+    "quadeso.changes": ("apply_changes", "keys_of"),
     "quadeso.blocks.control": ("CONTROLLERS", "make_controller"),
     "quadeso.blocks.control.dfl": ("Feedback", "FeedbackLinearization"),
     "quadeso.blocks.control.pid": ("CascadedPID",),

@@ -22,12 +22,12 @@ from collections.abc import Callable
 import numpy as np
 
 from quadeso.batch import Batch, run_batch
+from quadeso.changes import keys_of
 from quadeso.compose import composition, pack
 from quadeso.disturbances import no_disturbance
 from quadeso.experiments import experiment_config
 from quadeso.kernel.build import kernel_for
 from quadeso.scenario import DEFAULT_DT, Scenario
-from quadeso.signals import MAX_TERMS
 from quadeso.simulate import Engine, simulate
 
 IVP_RTOL = 1e-6
@@ -69,7 +69,7 @@ class _MetricsOnly:
         """Run once; return IAE x."""
         sc, k, p = self.scenario, self.kernel, self.packed
         out = k.integrate(*p.args(), p.z0, p.s0, sc.dt, sc.n_steps, sc.steps_per_sample,
-                          sc.measurement_delay, sc.seed, 0, *self.empty, 0)
+                          sc.measurement_delay, 0, *self.empty, 0)
         return float(out[3][k.OQ])
 
 
@@ -93,11 +93,16 @@ def _python_control_run(scenario: Scenario) -> float:
     return float(resp.states[kernel.OQ, -1])
 
 
+def random_phases(scenario: Scenario, n: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """Changes that give every sine of the disturbance a random phase in each of ``n`` runs."""
+    rng = np.random.default_rng(seed)
+    return {key: rng.uniform(0.0, 2 * np.pi, n) for key in keys_of(scenario)
+            if key.startswith("disturbance.") and key.endswith(".phase")}
+
+
 def random_phase_batch(scenario: Scenario, n: int, seed: int = 0) -> Batch:
     """``n`` scenarios of ``scenario`` whose disturbance sines get random phases."""
-    rng = np.random.default_rng(seed)
-    phases = rng.uniform(0.0, 2 * np.pi, size=(n, 6, MAX_TERMS))
-    return Batch(scenario, {"disturbance.phase": phases})
+    return Batch(scenario, random_phases(scenario, n, seed))
 
 
 MEMORY_PROBE_N = 100_000
@@ -142,8 +147,8 @@ THROUGHPUT_N = 4000
 THROUGHPUT_DURATION = 5.0
 
 
-def _throughput(scenario: Scenario, n: int, vary: dict) -> dict:
-    batch = Batch(scenario, vary)
+def _throughput(batch: Batch) -> dict:
+    scenario = batch.base
     start = time.perf_counter()
     res = run_batch(batch)
     el = time.perf_counter() - start
@@ -190,14 +195,12 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
 
     # Throughput on short runs, as scenario-steps per second on all cores.
     short = experiment_config("hover", "sf-eso", dt=dt, duration=THROUGHPUT_DURATION)
-    rng = np.random.default_rng(0)
     n = THROUGHPUT_N
     throughput = {
-        "random phases": _throughput(short, n, {
-            "disturbance.phase": rng.uniform(0.0, 2 * np.pi, size=(n, 6, MAX_TERMS))}),
-        "paper phases": _throughput(short, n, {"dt": np.full(n, dt)}),
-        "no disturbance": _throughput(short.with_(disturbance=no_disturbance()), n,
-                                      {"dt": np.full(n, dt)}),
+        "random phases": _throughput(Batch(short, random_phases(short, n))),
+        "paper phases": _throughput(Batch.replicate(short, n)),
+        "no disturbance": _throughput(Batch.replicate(short.with_(
+            disturbance=no_disturbance()), n)),
     }
     for name, r in throughput.items():
         log(f"throughput, {name}: {r['scenario_steps_per_s'] / 1e6:.2f} M scenario-steps/s")

@@ -78,28 +78,68 @@ class Packed:
         return tuple(self.params[k].reshape(1) for k in BLOCK_KINDS)
 
 
-def pack_params(scenario: Scenario) -> dict[str, np.ndarray]:
-    """Block kind -> 0-d parameter record."""
+PACK_CACHE = 4096
+"""Packed records remembered per block (a batch packs equal records once)."""
+
+_PACKED: dict[tuple, np.ndarray] = {}
+_PACKED_BY_ID: dict[tuple, tuple[tuple, np.ndarray]] = {}
+
+
+def _packed(fn, *args) -> np.ndarray:
+    """``fn(*args)``, a block's ``pack`` (a pure function of its arguments), remembered.
+
+    The remembered record itself is returned: callers copy it before changing it.
+    Unhashable arguments (a user's record with a list field) are packed every time.
+    """
+    # The very same records (a batch's unchanged blocks) are found by identity first, which
+    # spares hashing them; the entry holds them, so their ids stay theirs.
+    ids = (fn, *map(id, args))
+    hit = _PACKED_BY_ID.get(ids)
+    if hit is not None and all(a is b for a, b in zip(hit[0], args, strict=True)):
+        return hit[1]
+    key = (fn, *args)
+    try:
+        rec = _PACKED.get(key)
+    except TypeError:
+        return fn(*args)
+    if rec is None:
+        rec = fn(*args)
+        if len(_PACKED) >= PACK_CACHE:
+            _PACKED.clear()
+        _PACKED[key] = rec
+    if len(_PACKED_BY_ID) >= PACK_CACHE:
+        _PACKED_BY_ID.clear()
+    _PACKED_BY_ID[ids] = (args, rec)
+    return rec
+
+
+def pack_params(scenario: Scenario, copy: bool = True) -> dict[str, np.ndarray]:
+    """Block kind -> 0-d parameter record (remembered ones when ``copy`` is False: read only)."""
     payload = scenario.payload
     rate = scenario.controller.needs_disturbance_rate or (
         scenario.estimator is not None and scenario.estimator.needs_chain)
-    return {
-        "plant": plant.pack(scenario.plant, *((payload.mass, payload.time) if payload else ())),
-        "actuation": (actuation.pack() if scenario.rotors is None
-                      else rotors.pack(scenario.rotors)),
-        "sensing": (sensing.pack() if scenario.sensors is None
-                    else sensing_noisy.pack(scenario.sensors, scenario.control_rate)),
+    ctrl = scenario.controller.for_context(scenario.context)
+    params = {
+        "plant": _packed(plant.pack, scenario.plant,
+                         *((payload.mass, payload.time) if payload else ())),
+        "actuation": (_packed(actuation.pack) if scenario.rotors is None
+                      else _packed(rotors.pack, scenario.rotors)),
+        "sensing": (_packed(sensing.pack) if scenario.sensors is None
+                    else _packed(sensing_noisy.pack, scenario.sensors, scenario.control_rate,
+                            scenario.seed)),
         "disturbance": (
-            disturbance.pack(scenario.disturbance, rate, scenario.dt) if scenario.wind is None
-            else disturbance_wind.pack(scenario.disturbance, scenario.wind, rate, scenario.dt)),
-        "reference": reference.pack(scenario.reference, scenario.controller.reference_order,
-                                    scenario.dt),
-        "estimation": estimation_module(scenario).pack(
-            scenario.estimator, scenario.sample_period, scenario.controller.reads_estimates,
-            scenario.measurement_every),
-        "control": scenario.controller.for_scenario(scenario).pack(
-            scenario.plant, scenario.estimator_axes()),
+            _packed(disturbance.pack, scenario.disturbance, rate, scenario.dt)
+            if scenario.wind is None
+            else _packed(disturbance_wind.pack, scenario.disturbance, scenario.wind, rate,
+                         scenario.dt, scenario.seed)),
+        "reference": _packed(reference.pack, scenario.reference,
+                             scenario.controller.reference_order, scenario.dt),
+        "estimation": _packed(estimation_module(scenario).pack, scenario.estimator,
+                              scenario.sample_period, scenario.controller.reads_estimates,
+                              scenario.measurement_every),
+        "control": _packed(type(ctrl).pack, ctrl, scenario.plant, scenario.estimator_axes()),
     }
+    return {k: v.copy() for k, v in params.items()} if copy else params
 
 
 def initial_states(scenario: Scenario,
@@ -108,7 +148,7 @@ def initial_states(scenario: Scenario,
     x0 = plant.initial_state(scenario.initial.position, scenario.initial.yaw)
     xa0 = (actuation.initial_state() if scenario.rotors is None else
            rotors.initial_state(scenario.rotors, scenario.initial.thrust_for(scenario.plant)))
-    xc0 = scenario.controller.initial_state(scenario)
+    xc0 = scenario.controller.initial_state(scenario.context)
     xe0 = estimation_module(scenario).initial_state(eso0)
     xq0 = np.zeros(metrics.N_STATE)
     if scenario.sampled:
@@ -116,10 +156,13 @@ def initial_states(scenario: Scenario,
     return np.concatenate([x0, xa0, xc0, xe0, xq0]), np.zeros(0)
 
 
-def pack(scenario: Scenario, kernel: ModuleType | None = None) -> Packed:
-    """Packed parameters and initial states of ``scenario``."""
+def pack(scenario: Scenario, kernel: ModuleType | None = None, copy: bool = True) -> Packed:
+    """Packed parameters and initial states of ``scenario``.
+
+    ``copy`` False shares the remembered parameter records (for callers that only read them).
+    """
     kernel = kernel or kernel_for(composition(scenario))
-    params = pack_params(scenario)
+    params = pack_params(scenario, copy)
     eso0 = None
     # ESO init 'measurement' needs nothing here: the loop starts every estimator from its
     # first measurement (``start`` of the estimation block).

@@ -7,6 +7,7 @@ python-control does the pole placement and the analysis.
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from collections.abc import Sequence
@@ -136,6 +137,11 @@ def rk4_amplification(h_lambda: np.ndarray) -> np.ndarray:
 
 def closed_loop_poles(k: Sequence[float]) -> np.ndarray:
     """Eigenvalues of A - B K for the integrator chain of len(k)."""
+    return _closed_loop_poles(tuple(float(v) for v in k)).copy()
+
+
+@functools.lru_cache(maxsize=1024)
+def _closed_loop_poles(k: tuple[float, ...]) -> np.ndarray:
     a, b = integrator_chain(len(k))
     return np.linalg.eigvals(a - b @ np.asarray(k, dtype=float).reshape(1, -1))
 

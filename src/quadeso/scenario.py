@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from quadeso.actuators import Rotors, check_feasible_hover
+from quadeso.blocks.context import Context, checked
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.control.dfl import FeedbackLinearization
 from quadeso.blocks.estimation import EsoSettings
@@ -224,6 +225,7 @@ class Scenario:
     wind: Wind | None = None
     payload: Payload | None = None
     seed: int = 0
+    _context: Context | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name, kind in (("plant", QuadrotorParams), ("reference", Reference),
@@ -336,9 +338,28 @@ class Scenario:
             raise ConfigError(f"controller {self.controller.label} reads an estimator (it "
                               f"compensates the disturbance or feeds back estimates); give an "
                               f"estimator")
+        context = self._make_context()
+        object.__setattr__(self, "_context", context)
         if self.estimator is not None:
-            self.estimator.check(self)
-        self.controller.check(self)
+            checked(self.estimator, context)
+        checked(self.controller, context)
+
+    @property
+    def context(self) -> Context:
+        """What the blocks may know of this run (:class:`quadeso.blocks.context.Context`)."""
+        return self._context
+
+    def _make_context(self) -> Context:
+        ctrl = self.controller
+        return Context(
+            dt=self.dt, sample_period=self.sample_period, plant=self.plant,
+            plant_model=self.plant_model.value, initial_position=self.initial.position,
+            initial_yaw=self.initial.yaw, initial_thrust=self.initial.thrust,
+            measurement_every=self.measurement_every, estimator_axes=self.estimator_axes(),
+            ideal=self.ideal, exact_state=self.sensors is None, still_air=self.wind is None,
+            ideal_actuation=self.rotors is None, controller_label=ctrl.label,
+            controller_provides_chain=ctrl.provides_chain,
+            controller_reads_estimates=ctrl.reads_estimates)
 
     @property
     def ideal(self) -> bool:
@@ -358,4 +379,4 @@ class Scenario:
         return tuple(self.estimator.axis(j)[0] > 0 for j in range(4))
 
 
-SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario))
+SCENARIO_FIELDS = tuple(f.name for f in fields(Scenario) if f.init)

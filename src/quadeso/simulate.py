@@ -163,10 +163,10 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
     else:  # the RK4 driver as Python (with NUMBA_DISABLE_JIT=1 there is no .py_func)
         run = getattr(kernel.integrate, "py_func", kernel.integrate)
         tail = (control, 0, 0)  # look at the stop request at every (slow) step
-    fixed = (scenario.steps_per_sample, scenario.measurement_delay, scenario.seed, stride)
+    fixed = (scenario.steps_per_sample, scenario.measurement_delay, stride)
     if engine is Engine.REFERENCE or not getattr(kernel.integrate, "signatures", True):
         # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.
-        run(*args, 0, *fixed[:3], 0, rec_z[:0], rec_s[:0], rec_sig[:0], new_control(1), *tail[1:])
+        run(*args, 0, *fixed[:2], 0, rec_z[:0], rec_s[:0], rec_sig[:0], new_control(1), *tail[1:])
     (code, steps, n_stored, z_end, _, max_err), _ = run_watched(
         lambda: run(*args, scenario.n_steps, *fixed, rec_z, rec_s, rec_sig, *tail), control,
         lambda: bar.update_to(control[1] * scenario.dt))

@@ -29,10 +29,9 @@ is written as in a scenario file.  The study's scenarios are every combination o
 (the cartesian product, the first axis outermost, the seeds innermost); scenario i is the same
 for any chunk size.
 
-Running: the scenarios of a chunk that differ only in fields a batch may vary
-(:data:`quadeso.batch.VARYING`) run as one :class:`quadeso.batch.Batch` on all cores; the
-others are grouped by their other values, one batch per group (scenarios a batch cannot hold,
-such as an ESO started at the true state, run one by one).  Each finished chunk is written at
+Running: the scenarios of a chunk run as one :class:`quadeso.batch.Batch` on all cores, each
+built and checked by the single-scenario path (scenarios whose blocks differ run on their own
+composition's loop).  Each finished chunk is written at
 once, atomically, as one Parquet file of the dataset folder: Ctrl-C or a crash keeps the
 chunks written, and :func:`run_study` with ``resume=True`` runs only the missing ones, giving
 the same dataset as an uninterrupted run.
@@ -234,7 +233,9 @@ class Study:
         if len(words) != 2 or words[0] != "scenario" or not words[1].isdigit():
             return err
         i = indices[int(words[1])]
-        key = rest.split()[0] if rest else ""
+        key = rest.split()[0].rstrip(":") if rest else ""
+        if key in self.keys and rest.startswith(key + ": "):
+            rest = rest[len(key) + 2:]
         if key in self.keys:
             return self._varied_source().error(key, f"scenario {i} of the study: {rest}")
         return ConfigError(f"{self.name}: scenario {i} of the study: {rest}")
@@ -509,21 +510,6 @@ def _column_kind(values: Sequence[Any]) -> str:
     return "json"
 
 
-def _batchable(key: str, value: Any) -> bool:
-    """Whether a batch can take ``value`` of ``key`` (a field of VARYING, in its shape)."""
-    from quadeso.batch import VARYING
-
-    spec = VARYING.get(key)
-    if spec is None or (isinstance(value, str) and value == NONE):
-        return False
-    if spec.choices:
-        return isinstance(value, str)
-    if spec.shape == ():
-        return isinstance(value, int | float) and not isinstance(value, bool)
-    return (len(spec.shape) == 1 and isinstance(value, list) and len(value) == spec.shape[0]
-            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in value))
-
-
 @dataclass
 class _Rows:
     """Results of the scenarios of one chunk, filled group by group."""
@@ -538,121 +524,43 @@ class _Rows:
         self.metrics = {m: np.full((self.n, 4), np.nan) for m in METRICS}
 
 
-@dataclass
-class _Group:
-    """Scenarios of a chunk that differ only in keys a batch varies."""
+def chunk_batch(study: Study, k: int):
+    """The :class:`quadeso.batch.Batch` of chunk ``k``: the base and the chunk's varied values.
 
-    batched: tuple[str, ...]
-    indices: list[int]
-    points: list[dict[str, Any]]
-    batch: Any = None
-    """The :class:`quadeso.batch.Batch`, or None to run them one by one."""
-
-
-def plan_chunk(study: Study, k: int) -> list[_Group]:
-    """The groups of chunk ``k``, each with its checked batch (None: run one by one).
-
-    Raises ConfigError for the first scenario of the chunk that cannot run.
+    Each of its scenarios is built by the batch through the single-scenario path; an error
+    names the study file, the line of the key and the study's index of the scenario.
     """
     from quadeso.batch import Batch
 
     start, stop = study.chunk_range(k)
-    groups: dict[tuple, _Group] = {}
-    known: dict[tuple[str, str], bool] = {}  # (key, repr of a plain value) -> batchable
-    for i in range(start, stop):
-        p = study.point(i)
-        batched = []
-        rest = []
-        for key, v in p.items():
-            if key == "seed":
-                continue
-            text = repr(v) if isinstance(v, int | float | str) else json.dumps(v, sort_keys=True)
-            ok = known.get((key, text))
-            if ok is None:
-                ok = known[(key, text)] = _batchable(key, v)
-            if ok:
-                batched.append(key)
-            else:
-                rest.append((key, text))
-        tag = (tuple(batched), tuple(rest))
-        group = groups.setdefault(tag, _Group(tuple(batched), [], []))
-        group.indices.append(i)
-        group.points.append(p)
-    for group in groups.values():
-        first = study.scenario(group.indices[0])
-        vary = {key: [p[key] for p in group.points] for key in group.batched}
-        vary["seed"] = [p.get("seed", first.seed) for p in group.points]
-        try:
-            group.batch = Batch(first, vary)
-        except ConfigError as err:
-            mapped = study.batch_error(err, group.indices)
-            if mapped is not err:
-                raise mapped from None
-            # a batch cannot hold these scenarios (e.g. an ESO started at the true state)
-            for i in group.indices[1:]:
-                study.scenario(i)
-    return list(groups.values())
+    points = [study.point(i) for i in range(start, stop)]
+    vary = {key: [p[key] for p in points] for key in points[0]}
+    try:
+        return Batch(study.base, vary) if vary else Batch.replicate(study.base, stop - start)
+    except ConfigError as err:
+        raise study.batch_error(err, range(start, stop)) from None
 
 
 def check_chunk(study: Study, k: int, pack: bool = False) -> None:
-    """Check the scenarios of chunk ``k`` without running them.
+    """Build and check every scenario of chunk ``k`` without running it.
 
-    Every scenario that differs from the others in a field a batch cannot vary is built and
-    checked as a scenario file; the values a batch varies get the batch's checks of single
-    values.  With ``pack``, every batch is also packed, which adds the checks that need the
-    packed records (e.g. the RK4 step against varied ESO bandwidths and gains); running a
-    chunk always makes them before it runs.
+    Each scenario is built from the base and its varied values by the records' own
+    constructors, with every check of a single run; with ``pack`` it is also packed (the
+    checks made while packing, e.g. an ESO's gains that overflow), which running a chunk
+    always does before it runs.
     """
-    for group in plan_chunk(study, k):
-        if pack and group.batch is not None:
-            try:
-                group.batch.chunk(0, len(group.batch))
-            except ConfigError as err:
-                raise study.batch_error(err, group.indices) from None
+    from quadeso.batch import _pack_range
 
-
-def _run_group(study: Study, group: _Group, rows: _Rows, offset: int,
-               progress: Callable[[int], None]) -> None:
-    """Run the scenarios of ``group`` into ``rows``."""
-    from quadeso.batch import run_batch
-    from quadeso.status import Status, status_message
-
-    if group.batch is None:
-        _run_singly(study, group.indices, rows, offset, progress)
-        return
+    batch = chunk_batch(study, k)
+    start, _ = study.chunk_range(k)
     try:
-        res = run_batch(group.batch, chunk=len(group.batch),
-                        progress=lambda done, _: progress(done))
+        if pack:
+            _pack_range(batch, 0, len(batch))
+        else:
+            for j in range(len(batch)):
+                batch.scenario(j)
     except ConfigError as err:
-        raise study.batch_error(err, group.indices) from None
-    label = group.batch.base.label
-    for j, i in enumerate(group.indices):
-        r = i - offset
-        status = Status(res.status[j])
-        rows.label[r] = label
-        rows.status[r] = status.value
-        rows.message[r] = status_message(status, float(res.t_stop[j]), float(res.dt[j]))
-        rows.t_stop[r] = res.t_stop[j]
-        for m in METRICS:
-            rows.metrics[m][r] = getattr(res, m)[j]
-
-
-def _run_singly(study: Study, indices: list[int], rows: _Rows, offset: int,
-                progress: Callable[[int], None]) -> None:
-    """Run scenarios one at a time (those a batch cannot hold)."""
-    from quadeso.simulate import simulate
-
-    for n, i in enumerate(indices):
-        sc = study.scenario(i)
-        res = simulate(sc.with_(record=False), progress=False)
-        r = i - offset
-        rows.label[r] = res.label
-        rows.status[r] = res.status.value
-        rows.message[r] = res.message
-        rows.t_stop[r] = res.t_stop
-        for m in METRICS:
-            rows.metrics[m][r] = [getattr(res.metrics, m)[a] for a in AXES]
-        progress(n + 1)
+        raise study.batch_error(err, range(start, start + len(batch))) from None
 
 
 def run_chunk(study: Study, k: int, progress: Callable[[int], None] | None = None):
@@ -660,15 +568,25 @@ def run_chunk(study: Study, k: int, progress: Callable[[int], None] | None = Non
 
     ``progress(done)`` is told how many of the chunk's scenarios have finished.
     """
+    from quadeso.batch import run_batch
+    from quadeso.status import Status, status_message
+
     start, stop = study.chunk_range(k)
+    batch = chunk_batch(study, k)
+    try:
+        res = run_batch(batch, chunk=len(batch), progress=(
+            (lambda done, _: progress(done)) if progress is not None else False))
+    except ConfigError as err:
+        raise study.batch_error(err, range(start, stop)) from None
     rows = _Rows(stop - start)
-    before = 0
-    for group in plan_chunk(study, k):
-        def tell(done: int, before: int = before) -> None:
-            if progress is not None:
-                progress(before + done)
-        _run_group(study, group, rows, start, tell)
-        before += len(group.indices)
+    for j in range(stop - start):
+        status = Status(res.status[j])
+        rows.label[j] = res.label[j]
+        rows.status[j] = status.value
+        rows.message[j] = status_message(status, float(res.t_stop[j]), float(res.dt[j]))
+        rows.t_stop[j] = res.t_stop[j]
+        for m in METRICS:
+            rows.metrics[m][j] = getattr(res, m)[j]
     return _table(study, k, list(range(start, stop)),
                   [study.point(i) for i in range(start, stop)], rows)
 

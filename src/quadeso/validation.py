@@ -30,6 +30,8 @@ def show(value: object) -> str:
 
 
 def _real(name: str, value: object) -> float:
+    if type(value) is float and math.isfinite(value):  # the common case, checked first
+        return value
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ConfigError(f"{name} must be a number, got {show(value)}")
     try:

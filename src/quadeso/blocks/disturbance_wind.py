@@ -5,7 +5,8 @@ of the ``sines`` block, computed by its functions from the same record fields.  
 block adds the aerodynamic drag of :mod:`quadeso.wind`: the air velocity is the steady wind
 plus Dryden turbulence plus 1-cosine gusts, and the drag acts on the velocity of the plant
 state relative to the air.  The drag depends on the state, so the force is written at every
-call.  The turbulence advances once per RK4 step, at :func:`begin_step`.
+call.  The turbulence advances once per RK4 step, at :func:`begin_step`, driven by the block's
+own generator (:mod:`quadeso.rng`), seeded from the run's seed.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import math
 
 import numpy as np
 
+from quadeso import rng
 from quadeso._jit import jit_inline
 from quadeso.blocks import disturbance as sines
 from quadeso.blocks.disturbance import N_CHANNELS, OUTPUT
@@ -26,6 +28,8 @@ NAME = "sines-wind"
 
 STATE: tuple[SignalInfo, ...] = ()
 N_STATE = 0
+STREAM = 2
+"""Stream number of the turbulence's random numbers (the sensors draw from stream 1)."""
 
 PARAMS_DTYPE = np.dtype([*sines.PARAMS_DTYPE.descr,
     ("mean", "f8", (3,)),                   # steady wind [m/s], earth frame
@@ -41,6 +45,7 @@ PARAMS_DTYPE = np.dtype([*sines.PARAMS_DTYPE.descr,
     ("gust_start", "f8", (MAX_GUSTS,)),     # [s]
     ("gust_duration", "f8", (MAX_GUSTS,)),  # [s]
     ("gust_peak", "f8", (MAX_GUSTS, 3)),    # [m/s], earth frame
+    ("seed", "i8"),                         # the run's seed (0..2^63-1)
 ])
 
 WORK_DTYPE = np.dtype([*sines.WORK_DTYPE.descr,
@@ -50,13 +55,16 @@ WORK_DTYPE = np.dtype([*sines.WORK_DTYPE.descr,
     ("steps", "i8"),                        # grid points seen by begin_step
     ("gust_uvw", "f8", (3,)),               # turbulence velocity, mean-wind frame [m/s]
     ("turb_earth", "f8", (3,)),             # turbulence velocity, earth frame [m/s]
+    ("rng", "u8", (rng.N_STATE,)),          # the turbulence generator's state
 ])
 
 
-def pack(disturbance, wind: Wind, rate: bool = True, step: float = 0.0) -> np.ndarray:
+def pack(disturbance, wind: Wind, rate: bool = True, step: float = 0.0,
+         seed: int = 0) -> np.ndarray:
     """The 0-d parameter record of ``disturbance`` (see the ``sines`` block) and ``wind``.
 
-    ``step`` [s] is the RK4 step, at which the turbulence filter is discretized.
+    ``step`` [s] is the RK4 step, at which the turbulence filter is discretized; ``seed``
+    (0..2^63-1) seeds the turbulence of the run.
     """
     base = sines.pack(disturbance, rate, step)
     rec = np.zeros((), dtype=PARAMS_DTYPE)
@@ -66,6 +74,7 @@ def pack(disturbance, wind: Wind, rate: bool = True, step: float = 0.0) -> np.nd
     rec["drag_linear"] = wind.drag_linear
     rec["drag_quadratic"] = wind.drag_quadratic
     rec["heading"] = (math.cos(wind.heading), math.sin(wind.heading))
+    rec["seed"] = seed
     if wind.turbulence is not None and step > 0:
         f = discretize(wind.turbulence, wind.speed, step)
         rec["turbulent"] = 1
@@ -82,7 +91,7 @@ def pack(disturbance, wind: Wind, rate: bool = True, step: float = 0.0) -> np.nd
 def _draw(w) -> None:
     noise = w["noise"]
     for i in range(6):
-        noise[i] = np.random.standard_normal()  # noqa: NPY002
+        noise[i] = rng.normal(w["rng"])
 
 
 @jit_inline
@@ -100,6 +109,7 @@ def _turbulence_to_earth(p, w) -> None:
 def init_work(p, w) -> None:
     """Prepare the zeroed scratch record ``w``: the sines' plan, a stationary turbulence start."""
     sines.init_work(p, w)
+    rng.seed(w["rng"], p["seed"], STREAM)
     if p["turbulent"]:
         _draw(w)
         dryden_start(p["p0chol"], w["noise"], w["turb"])

@@ -40,7 +40,7 @@ from quadeso.signal_names import SignalInfo
 from quadeso.validation import check_enum, check_int, check_nonnegative, check_positive
 
 if TYPE_CHECKING:
-    from quadeso.scenario import Scenario
+    from quadeso.blocks.context import Context
 
 KIND = "estimation"
 NAME = "linear-eso"
@@ -235,21 +235,21 @@ class EsoSettings(EstimatorSettings):
         """The ESO estimates the outputs' derivatives as well as the disturbance."""
         return True
 
-    def check(self, scenario: Scenario) -> None:
+    def check(self, context: Context) -> None:
         """Refuse what the scenario cannot give: an initial state, a multi-rate mode, a step.
 
         ESO init 'true' needs ideal conditions, multirate 'predict' sampled execution, and the
         step must keep the observer's discretization stable.
         """
-        if self.init is EsoInit.TRUE and not scenario.ideal:
+        if self.init is EsoInit.TRUE and not context.ideal:
             raise ConfigError("ESO init 'true' computes the true lumped disturbance with the "
                               "paper's model, exact only under ideal conditions (paper plant, "
                               "ideal actuation and sensing, no wind or payload); use ESO init "
                               "'zero' or 'measurement'")
-        if self.multirate is MultiRate.PREDICT and not scenario.sampled:
+        if self.multirate is MultiRate.PREDICT and not context.sampled:
             raise ConfigError("ESO multirate 'predict' corrects at the samples that bring a new "
                               "measurement: it needs sampled execution (give a control_rate)")
-        check_step(self, scenario.dt, scenario.sample_period)
+        check_step(self, context.dt, context.sample_period)
 
 
 PARAMS_DTYPE = np.dtype([

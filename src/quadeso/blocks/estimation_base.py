@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, ClassVar
 
 if TYPE_CHECKING:
-    from quadeso.scenario import Scenario
+    from quadeso.blocks.context import Context
 
 
 class EstimatorSettings:
@@ -40,5 +40,8 @@ class EstimatorSettings:
         """Whether it reads the controller's chain state (the linearized system's full state)."""
         return False
 
-    def check(self, scenario: Scenario) -> None:
-        """Raise ConfigError if the estimator cannot run in ``scenario`` (e.g. its step)."""
+    def check(self, context: Context) -> None:
+        """Raise ConfigError if the estimator cannot run in ``context`` (e.g. its step).
+
+        A pure function of the record and the context, like a controller's check.
+        """

@@ -50,7 +50,7 @@ from quadeso.signal_names import SignalInfo
 from quadeso.validation import check_enum, check_positive
 
 if TYPE_CHECKING:
-    from quadeso.scenario import Scenario
+    from quadeso.blocks.context import Context
 
 KIND = "estimation"
 NAME = "ldo"
@@ -111,22 +111,21 @@ class LdoSettings(EstimatorSettings):
         """The LDO reads the linearized system's full state from the controller."""
         return True
 
-    def check(self, scenario: Scenario) -> None:
+    def check(self, context: Context) -> None:
         """Refuse what does not give the full linearized state, and an unstable step.
 
         The controller must provide its chain state, the conditions the true state (no noisy
         sensors, wind or rotors), and the step must keep the discretization stable.
         """
-        ctrl = scenario.controller
-        if not ctrl.provides_chain:
+        if not context.controller_provides_chain:
             raise ConfigError(f"the LDO reads the full state of the feedback-linearized system "
-                              f"(q, q', q'', q''' per axis), which controller {ctrl.label} does "
-                              f"not have; use it with sf-ldo (feedback linearization) or use an "
-                              f"ESO")
+                              f"(q, q', q'', q''' per axis), which controller "
+                              f"{context.controller_label} does not have; use it with sf-ldo "
+                              f"(feedback linearization) or use an ESO")
         missing = [what for what, present in (
-            ("noisy sensors", scenario.sensors is not None),
-            ("wind drag", scenario.wind is not None),
-            ("rotors", scenario.rotors is not None)) if present]
+            ("noisy sensors", not context.exact_state),
+            ("wind drag", not context.still_air),
+            ("rotors", not context.ideal_actuation)) if present]
         if missing:
             what = " and ".join([", ".join(missing[:-1]), missing[-1]] if len(missing) > 1
                                 else missing)
@@ -135,11 +134,11 @@ class LdoSettings(EstimatorSettings):
                               f"force, and with rotors the applied thrust and its rate are the "
                               f"rotors' state); use an ESO, which needs only the measured "
                               f"outputs")
-        if ctrl.reads_estimates:
+        if context.controller_reads_estimates:
             raise ConfigError("the LDO estimates only the disturbance, not the states that "
                               "feedback 'estimated' feeds back; use feedback 'true' or "
                               "'nominal', or an ESO")
-        check_step(self, scenario.dt, scenario.sample_period)
+        check_step(self, context.dt, context.sample_period)
 
 
 PARAMS_DTYPE = np.dtype([

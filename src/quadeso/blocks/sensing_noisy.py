@@ -10,8 +10,8 @@ Called once per control sample (sampled execution).  Each quantity is refreshed 
   measured Euler-angle rates are W(eta_m)^-1 (p, q, r)_m with the measured angles.
 
 The oracle (external force, its rate, mass and gravity) is passed as by the ideal block; a
-scenario with sensors refuses the controllers that read it.  The random numbers come from the
-generator the loop seeds per run.
+scenario with sensors refuses the controllers that read it.  The noise comes from the block's
+own generator (:mod:`quadeso.rng`, stream :data:`STREAM`), seeded from the run's seed.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from quadeso import rng
 from quadeso._jit import jit_inline
 from quadeso.blocks.sensing import N_ORACLE, ORACLE, write_oracle
 from quadeso.sensors import Sensors
@@ -30,6 +31,8 @@ NAME = "sensors"
 
 STATE: tuple[SignalInfo, ...] = ()
 N_STATE = 0
+STREAM = 1
+"""Stream number of the sensor noise (other blocks draw from other streams of the seed)."""
 
 PARAMS_DTYPE = np.dtype([
     ("position_noise", "f8"),       # [m]
@@ -38,6 +41,7 @@ PARAMS_DTYPE = np.dtype([
     ("gyro_bias", "f8", (3,)),      # [rad/s] on p, q, r
     ("every", "i8", (3,)),          # control samples per update: position, attitude, gyro
     ("position_period", "f8"),      # [s] between two position samples
+    ("seed", "i8"),                 # the run's seed (0..2^63-1)
 ])
 
 WORK_DTYPE = np.dtype([
@@ -46,16 +50,21 @@ WORK_DTYPE = np.dtype([
     ("velocity", "f8", (3,)),       # [m/s] difference of the last two position samples
     ("angles", "f8", (3,)),         # [rad] last attitude sample
     ("rates", "f8", (3,)),          # [rad/s] last body-rate sample
+    ("rng", "u8", (rng.N_STATE,)),  # the noise generator's state
 ])
 
 
-def pack(sensors: Sensors, control_rate: float) -> np.ndarray:
-    """The 0-d parameter record of ``sensors`` for a loop sampled at ``control_rate`` [Hz]."""
+def pack(sensors: Sensors, control_rate: float, seed: int = 0) -> np.ndarray:
+    """The 0-d parameter record of ``sensors`` for a loop sampled at ``control_rate`` [Hz].
+
+    ``seed`` (0..2^63-1) seeds the noise of the run.
+    """
     rec = np.zeros((), dtype=PARAMS_DTYPE)
     rec["position_noise"] = sensors.position_noise
     rec["attitude_noise"] = sensors.attitude_noise
     rec["gyro_noise"] = sensors.gyro_noise
     rec["gyro_bias"] = sensors.gyro_bias
+    rec["seed"] = seed
     every = sensors.samples_per_update(control_rate)
     rec["every"] = every
     rec["position_period"] = every[0] / control_rate
@@ -64,8 +73,9 @@ def pack(sensors: Sensors, control_rate: float) -> np.ndarray:
 
 @jit_inline
 def init_work(p, w) -> None:
-    """Prepare the zeroed scratch record ``w`` for a run (no sample yet)."""
+    """Prepare the zeroed scratch record ``w`` for a run: no sample yet, the noise seeded."""
     w["count"] = 0
+    rng.seed(w["rng"], p["seed"], STREAM)
 
 
 @jit_inline
@@ -88,13 +98,13 @@ def measure(t: float, x: np.ndarray, att: np.ndarray, force: np.ndarray,
     if k % every[0] == 0:
         sigma = p["position_noise"]
         for i in range(3):
-            sample = x[2 * i] + sigma * np.random.standard_normal()  # noqa: NPY002
+            sample = x[2 * i] + sigma * rng.normal(w["rng"])
             vel[i] = (sample - pos[i]) / p["position_period"] if k > 0 else 0.0
             pos[i] = sample
     if k % every[1] == 0:
         sigma = p["attitude_noise"]
         for i in range(3):
-            ang[i] = x[6 + 2 * i] + sigma * np.random.standard_normal()  # noqa: NPY002
+            ang[i] = x[6 + 2 * i] + sigma * rng.normal(w["rng"])
     if k % every[2] == 0:
         sf, cf, st, ct = att[0], att[1], att[2], att[3]
         dphi, dtheta, dpsi = x[7], x[9], x[11]
@@ -102,7 +112,7 @@ def measure(t: float, x: np.ndarray, att: np.ndarray, force: np.ndarray,
                       -dtheta * sf + dpsi * cf * ct)
         sigma = p["gyro_noise"]
         for i in range(3):
-            rates[i] = true_rates[i] + p["gyro_bias"][i] + sigma * np.random.standard_normal()  # noqa: NPY002
+            rates[i] = true_rates[i] + p["gyro_bias"][i] + sigma * rng.normal(w["rng"])
     w["count"] = k + 1
     for i in range(3):
         att_m[2 * i] = math.sin(ang[i])

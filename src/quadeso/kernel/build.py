@@ -70,8 +70,8 @@ def cache_dir() -> Path:
     return Path(base) / "quadeso" / "kernels"
 
 
-COMPILED_SOURCES = ("_jit.py", "dynamics.py", "params.py", "signals.py", "states.py",
-                    "status.py", "kernel/template.py", "blocks")
+COMPILED_SOURCES = ("_jit.py", "dynamics.py", "params.py", "rng.py", "signals.py",
+                    "states.py", "status.py", "kernel/template.py", "blocks")
 """Files and folders of the package whose code the compiled loop contains."""
 
 

@@ -273,14 +273,14 @@ def nonfinite(a):
 
 
 @jit
-def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, delay, seed,
-              stride, rec_z, rec_s, rec_sig, control, slot, check_mask=CHECK_MASK):
+def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, delay, stride,
+              rec_z, rec_s, rec_sig, control, slot, check_mask=CHECK_MASK):
     """Fixed-step classical RK4 of the loop from t = 0 over ``n_steps`` steps of ``dt``.
 
     Each block's parameters come as a (1,)-array of its record (numba unboxes an array much
-    faster than a numpy.void record, and a batch passes views of its arrays).  ``seed`` >= 0
-    seeds the random numbers the blocks draw (sensor noise, turbulence) in this thread, before
-    the blocks prepare their work: the same seed gives the same run in any thread.
+    faster than a numpy.void record, and a batch passes views of its arrays).  A block that
+    draws random numbers seeds its own generator from the seed in its parameters
+    (:mod:`quadeso.rng`), so a scenario gives the same run in any thread and any batch.
 
     Stores every ``stride``-th grid point into rec_z (n, NZ), rec_s (n, NS) and rec_sig
     (n, N_SIG) when stride > 0.  Every ``check_mask + 1`` steps (a power of two) it writes the
@@ -289,8 +289,6 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
     points stored, final z, final s, largest |R - y| per axis on the grid).
     """
     pp, pa, ps, pd, pr, pe, pc = pp1[0], pa1[0], ps1[0], pd1[0], pr1[0], pe1[0], pc1[0]
-    if seed >= 0:
-        np.random.seed(seed)
     # The record views below own no memory: ``buf`` is read again at the return, which keeps
     # the allocation alive for as long as they are used.
     buf = new_scratch(pa, ps, pd, pr, pe, pc)

@@ -79,7 +79,7 @@ from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.actuators import reference_rotors
 from quadeso.blocks.control import common
-from quadeso.blocks.control.base import ControllerParams, follow_plant_fields
+from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.control.common import clip as _clip
 from quadeso.blocks.estimation import RK4_REAL_STABILITY_LIMIT
 from quadeso.design import rk4_amplification
@@ -89,7 +89,7 @@ from quadeso.signal_names import SignalInfo
 from quadeso.validation import check_nonnegative, check_positive
 
 if TYPE_CHECKING:
-    from quadeso.scenario import Scenario
+    from quadeso.blocks.context import Context
 
 KIND = "control"
 NAME = "adrc"
@@ -211,48 +211,45 @@ class LinearADRC(ControllerParams):
         rec["lag"] = self.actuator_lag
         return rec
 
-    def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
-        """With no model of its own, the controller's mass and inertia are the plant's."""
-        follow_plant_fields(self, records, plant_records)
 
-    def initial_state(self, scenario: Scenario) -> np.ndarray:
+    def initial_state(self, context: Context) -> np.ndarray:
         """The state at t = 0: level and at rest at the initial position and yaw.
 
         Each y_hat at the initial position and yaw; rates, f_hat and the lag model (b0 u at
         hover: zero) zero.
         """
         x0 = np.zeros(N_STATE)
-        for j, value in enumerate(scenario.initial.position):
+        for j, value in enumerate(context.initial_position):
             x0[3 * j] = value
-        x0[3 * 5] = scenario.initial.yaw
+        x0[3 * 5] = context.initial_yaw
         return x0
 
     def linear_poles(self) -> np.ndarray:
         """Poles of the six linear loops, (s + w_c)^2 (s + w_o)^3 each [rad/s]."""
         return np.array([p for wc, wo in self.bandwidths() for p in (-wc,) * 2 + (-wo,) * 3])
 
-    def check(self, scenario: Scenario) -> None:
+    def check(self, context: Context) -> None:
         """Refuse an initial thrust and steps at which the loops' discretization is unstable.
 
         Continuous: an RK4 step at which a pole of :meth:`linear_poles` or the lag model's
         -1/lag is unstable.  Sampled: a control period h with w_o h >= 2, where the
         forward-Euler observer is unstable (the lag model's exact step is always stable).
         """
-        if scenario.initial.thrust is not None:
-            raise ConfigError(f"initial thrust = {scenario.initial.thrust:g} N is the state of "
+        if context.initial_thrust is not None:
+            raise ConfigError(f"initial thrust = {context.initial_thrust:g} N is the state of "
                               f"feedback linearization's dynamic extension; the ADRC has none "
                               f"(it commands the thrust directly); leave the initial thrust "
                               f"None")
-        h = scenario.sample_period
+        h = context.sample_period
         if h is None:
             poles = self.linear_poles()
-            if np.max(rk4_amplification(poles * scenario.dt)) >= 1.0:
-                raise ConfigError(f"dt = {scenario.dt:g} s is too large for the ADRC loop "
+            if np.max(rk4_amplification(poles * context.dt)) >= 1.0:
+                raise ConfigError(f"dt = {context.dt:g} s is too large for the ADRC loop "
                                   f"poles {sorted(set(poles.tolist()))} rad/s: RK4 is "
                                   f"unstable on them")
             lag = self.actuator_lag
-            if lag > 0.0 and rk4_amplification(np.array([-scenario.dt / lag]))[0] >= 1.0:
-                raise ConfigError(f"dt = {scenario.dt:g} s is too large for the ADRC "
+            if lag > 0.0 and rk4_amplification(np.array([-context.dt / lag]))[0] >= 1.0:
+                raise ConfigError(f"dt = {context.dt:g} s is too large for the ADRC "
                                   f"actuator_lag = {lag:g} s: RK4 is unstable on its pole "
                                   f"-1/lag beyond dt = {RK4_REAL_STABILITY_LIMIT:.4f} lag; "
                                   f"use dt < {RK4_REAL_STABILITY_LIMIT * lag:.4g} s")

@@ -10,12 +10,8 @@ from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
 
 if TYPE_CHECKING:
+    from quadeso.blocks.context import Context
     from quadeso.blocks.estimation_base import EstimatorSettings
-    from quadeso.scenario import Scenario
-
-MODEL_FIELDS = ("mass", "ixx", "iyy", "izz", "gravity")
-"""Fields of a controller record that hold its model, named as the plant record's."""
-
 
 class ControllerParams:
     """Base of the frozen parameter records of control blocks.
@@ -82,35 +78,21 @@ class ControllerParams:
         """The 0-d parameter record of the block module."""
         raise NotImplementedError
 
-    def for_scenario(self, scenario: Scenario) -> ControllerParams:
-        """The record to pack for ``scenario``: itself, or with its options resolved.
+    def for_context(self, context: Context) -> ControllerParams:
+        """The record to pack in ``context``: itself, or with its options resolved.
 
-        An option may follow the scenario (SE(3)'s torque map follows the plant model).
+        An option may follow the run (SE(3)'s torque map follows the plant model).
         """
         return self
 
-    def initial_state(self, scenario: Scenario) -> np.ndarray:
+    def initial_state(self, context: Context) -> np.ndarray:
         """The controller's own state at t = 0."""
         raise NotImplementedError
 
-    def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
-        """In a batch whose plant parameters vary, update the derived fields of ``records``.
+    def check(self, context: Context) -> None:
+        """Raise ConfigError if the controller cannot run in ``context`` (e.g. its step).
 
-        ``records`` (N,) are this block's packed parameters, ``plant_records`` (N,) the plant
-        block's.  A controller whose model defaults to the plant copies them here, so that a
-        batch means what the same scenarios built one by one mean.
+        A pure function of the record and the context: its outcome is remembered for equal
+        pairs (:func:`quadeso.blocks.context.checked`).
         """
 
-    def check(self, scenario: Scenario) -> None:
-        """Raise ConfigError if the controller cannot run in ``scenario`` (e.g. its step)."""
-
-
-def follow_plant_fields(ctrl: ControllerParams, records: np.ndarray,
-                        plant_records: np.ndarray) -> None:
-    """:meth:`ControllerParams.follow_plant` for a record that keeps its model in MODEL_FIELDS.
-
-    With no model of its own (``model`` None), the fields take the plant's values.
-    """
-    if getattr(ctrl, "model", None) is None:
-        for name in MODEL_FIELDS:
-            records[name] = plant_records[name]

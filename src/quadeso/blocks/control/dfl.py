@@ -25,7 +25,7 @@ import numpy as np
 
 from quadeso import status as st
 from quadeso._jit import jit_inline
-from quadeso.blocks.control.base import MODEL_FIELDS, ControllerParams
+from quadeso.blocks.control.base import ControllerParams
 from quadeso.design import PAPER_GAINS, StateFeedbackGains, closed_loop_poles, rk4_amplification
 from quadeso.dynamics import (
     linearizing_input_into,
@@ -40,8 +40,8 @@ from quadeso.states import S
 from quadeso.validation import check_enum
 
 if TYPE_CHECKING:
+    from quadeso.blocks.context import Context
     from quadeso.blocks.estimation_base import EstimatorSettings
-    from quadeso.scenario import Scenario
 
 KIND = "control"
 NAME = "dfl"
@@ -173,34 +173,29 @@ class FeedbackLinearization(ControllerParams):
         """The 0-d parameter record (see :func:`pack`)."""
         return pack(self, plant, estimator_axes)
 
-    def initial_state(self, scenario: Scenario) -> np.ndarray:
+    def initial_state(self, context: Context) -> np.ndarray:
         """(zeta, xi) at t = 0: the scenario's initial thrust, at rest."""
-        return initial_state(scenario.initial.thrust_for(scenario.plant))
+        return initial_state(context.thrust)
 
-    def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
-        """With no model of its own, the controller's model is the (varied) plant."""
-        if self.model is None:
-            for i, name in enumerate(MODEL_FIELDS):
-                records["model"][:, i] = plant_records[name]
 
-    def check(self, scenario: Scenario) -> None:
+    def check(self, context: Context) -> None:
         """Refuse an oracle no real system has, and RK4 steps that destabilize (26)-(27).
 
         The true feedback is refused with noisy sensors or wind drag, and in continuous
         execution an RK4 step at which a state-feedback loop is unstable.
         """
-        if self.feedback is Feedback.TRUE and (scenario.sensors is not None
-                                               or scenario.wind is not None):
+        if self.feedback is Feedback.TRUE and (not context.exact_state
+                                               or not context.still_air):
             raise ConfigError("feedback 'true' feeds back the true second and third "
                               "derivatives, from the exact state, force and force rate (an "
                               "oracle), which noisy sensors and wind drag do not provide; use "
                               "feedback 'estimated' or 'nominal'")
-        if scenario.sampled:
+        if context.sampled:
             return
         for j, kj in enumerate(self.gains.k):
             poles = closed_loop_poles(kj)
-            if np.max(rk4_amplification(poles * scenario.dt)) >= 1.0:
-                raise ConfigError(f"dt = {scenario.dt} s is too large for the state-feedback "
+            if np.max(rk4_amplification(poles * context.dt)) >= 1.0:
+                raise ConfigError(f"dt = {context.dt} s is too large for the state-feedback "
                                   f"poles {np.round(poles, 3).tolist()} of axis {j}: RK4 is "
                                   f"unstable")
 

@@ -61,7 +61,7 @@ import numpy as np
 from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.blocks.control import common
-from quadeso.blocks.control.base import MODEL_FIELDS, ControllerParams
+from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.control.common import clip as _clip
 from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
@@ -70,7 +70,7 @@ from quadeso.signal_names import SignalInfo
 from quadeso.validation import check_numbers, check_positive
 
 if TYPE_CHECKING:
-    from quadeso.scenario import Scenario
+    from quadeso.blocks.context import Context
 
 KIND = "control"
 NAME = "lqr"
@@ -291,38 +291,28 @@ class HoverLQR(ControllerParams):
         rec["measured_heading"] = int(self.measured_heading)
         return rec
 
-    def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
-        """With no model of its own, redesign for each (varied) plant of a batch."""
-        if self.model is not None:
-            return
-        names = MODEL_FIELDS
-        for i in range(records.shape[0]):
-            plant = QuadrotorParams(*(float(plant_records[n][i]) for n in names))
-            records["gain"][i] = self.design(plant).gain
-            for n in names:
-                records[n][i] = plant_records[n][i]
 
-    def initial_state(self, scenario: Scenario) -> np.ndarray:
+    def initial_state(self, context: Context) -> np.ndarray:
         """No state."""
         return np.zeros(N_STATE)
 
-    def check(self, scenario: Scenario) -> None:
+    def check(self, context: Context) -> None:
         """Refuse weights without a stable design, an initial thrust, and unstable steps.
 
         In continuous execution, an RK4 step unstable on a pole of A - B K; in sampled
         execution, a control period at which the zero-order-hold discretization of the
         linear loop is unstable.
         """
-        if scenario.initial.thrust is not None:
-            raise ConfigError(f"initial thrust = {scenario.initial.thrust:g} N is the state of "
+        if context.initial_thrust is not None:
+            raise ConfigError(f"initial thrust = {context.initial_thrust:g} N is the state of "
                               f"feedback linearization's dynamic extension; the LQR has none "
                               f"(it commands the thrust directly); leave the initial thrust "
                               f"None")
-        d = self.design(scenario.plant)
-        if scenario.sampled:
+        d = self.design(context.plant)
+        if context.sampled:
             from scipy.linalg import expm
 
-            h = scenario.sample_period
+            h = context.sample_period
             n = N_X + N_U
             big = np.zeros((n, n))
             big[:N_X, :N_X] = d.a
@@ -335,8 +325,8 @@ class HoverLQR(ControllerParams):
                                   f"{np.round(d.poles, 3).tolist()}: the sampled linear loop "
                                   f"has an eigenvalue of modulus {radius:.4g} >= 1")
             return
-        if np.max(rk4_amplification(d.poles * scenario.dt)) >= 1.0:
-            raise ConfigError(f"dt = {scenario.dt:g} s is too large for the LQR poles "
+        if np.max(rk4_amplification(d.poles * context.dt)) >= 1.0:
+            raise ConfigError(f"dt = {context.dt:g} s is too large for the LQR poles "
                               f"{np.round(d.poles, 3).tolist()}: RK4 is unstable on them")
 
 

@@ -38,7 +38,7 @@ import numpy as np
 from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.blocks.control import common
-from quadeso.blocks.control.base import ControllerParams, follow_plant_fields
+from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.control.common import clip as _clip
 from quadeso.blocks.estimation import RK4_REAL_STABILITY_LIMIT
 from quadeso.errors import ConfigError
@@ -47,7 +47,7 @@ from quadeso.signal_names import SignalInfo
 from quadeso.validation import check_positive
 
 if TYPE_CHECKING:
-    from quadeso.scenario import Scenario
+    from quadeso.blocks.context import Context
 
 KIND = "control"
 NAME = "pid"
@@ -144,33 +144,30 @@ class CascadedPID(ControllerParams):
         rec["feedforward"] = int(self.feedforward)
         return rec
 
-    def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
-        """With no model of its own, the controller's mass and inertia are the plant's."""
-        follow_plant_fields(self, records, plant_records)
 
-    def initial_state(self, scenario: Scenario) -> np.ndarray:
+    def initial_state(self, context: Context) -> np.ndarray:
         """Integrators start at zero."""
         return np.zeros(N_STATE)
 
-    def check(self, scenario: Scenario) -> None:
+    def check(self, context: Context) -> None:
         """Refuse what the PID cannot run with.
 
         An initial thrust (the PID has no dynamic extension to start with it), and an RK4 step
         at which a loop's poles (all at -omega) make RK4 unstable.
         """
-        if scenario.initial.thrust is not None:
-            raise ConfigError(f"initial thrust = {scenario.initial.thrust:g} N is the state of "
+        if context.initial_thrust is not None:
+            raise ConfigError(f"initial thrust = {context.initial_thrust:g} N is the state of "
                               f"feedback linearization's dynamic extension; the PID has none "
                               f"(it commands the thrust directly); leave the initial thrust "
                               f"None")
-        if scenario.sampled:
+        if context.sampled:
             return
         for name in ("position_bandwidth", "attitude_bandwidth", "yaw_bandwidth"):
             omega = getattr(self, name)
-            if omega * scenario.dt >= RK4_REAL_STABILITY_LIMIT:
+            if omega * context.dt >= RK4_REAL_STABILITY_LIMIT:
                 raise ConfigError(
-                    f"dt = {scenario.dt:g} s is too large for the PID {name} = {omega:g} "
-                    f"rad/s: omega*dt = {omega * scenario.dt:.4g}, and RK4 is unstable on a "
+                    f"dt = {context.dt:g} s is too large for the PID {name} = {omega:g} "
+                    f"rad/s: omega*dt = {omega * context.dt:.4g}, and RK4 is unstable on a "
                     f"loop with its poles at -omega beyond omega*dt = "
                     f"{RK4_REAL_STABILITY_LIMIT:.4f}; use dt < "
                     f"{RK4_REAL_STABILITY_LIMIT / omega:.4g} s")

@@ -74,7 +74,7 @@ import numpy as np
 from quadeso import status as st
 from quadeso._jit import jit_inline
 from quadeso.blocks.control import common
-from quadeso.blocks.control.base import ControllerParams, follow_plant_fields
+from quadeso.blocks.control.base import ControllerParams
 from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
@@ -82,7 +82,7 @@ from quadeso.signal_names import SignalInfo
 from quadeso.validation import check_enum, check_positive
 
 if TYPE_CHECKING:
-    from quadeso.scenario import Scenario
+    from quadeso.blocks.context import Context
 
 KIND = "control"
 NAME = "se3"
@@ -194,13 +194,11 @@ class GeometricSE3(ControllerParams):
         """x_d, x_d' and x_d'' (and the yaw)."""
         return 2
 
-    def for_scenario(self, scenario: Scenario) -> GeometricSE3:
-        """With ``torque_model`` None, the torque map of the scenario's plant model."""
+    def for_context(self, context: Context) -> GeometricSE3:
+        """With ``torque_model`` None, the torque map of the run's plant model."""
         if self.torque_model is not None:
             return self
-        from quadeso.scenario import PlantModel  # the scenario module imports this one
-
-        rigid = scenario.plant_model is PlantModel.RIGID_BODY
+        rigid = context.plant_model == "rigid-body"
         return replace(self, torque_model=TorqueModel.RIGID_BODY if rigid else TorqueModel.PAPER)
 
     def pack(self, plant: QuadrotorParams, estimator_axes: tuple[bool, ...]) -> np.ndarray:
@@ -216,11 +214,8 @@ class GeometricSE3(ControllerParams):
                                else TORQUE_PAPER)
         return rec
 
-    def follow_plant(self, records: np.ndarray, plant_records: np.ndarray) -> None:
-        """With no model of its own, the controller's mass and inertia are the plant's."""
-        follow_plant_fields(self, records, plant_records)
 
-    def initial_state(self, scenario: Scenario) -> np.ndarray:
+    def initial_state(self, context: Context) -> np.ndarray:
         """No state."""
         return np.zeros(N_STATE)
 
@@ -236,22 +231,22 @@ class GeometricSE3(ControllerParams):
         polys += [(i, self.rate_gain, self.attitude_gain) for i in (m.ixx, m.iyy, m.izz)]
         return np.concatenate([np.roots(c) for c in polys])
 
-    def check(self, scenario: Scenario) -> None:
+    def check(self, context: Context) -> None:
         """Refuse an initial thrust (no dynamic extension) and RK4-unstable steps.
 
         In continuous execution, a step at which RK4 is unstable on a pole of
         :meth:`linear_poles`.
         """
-        if scenario.initial.thrust is not None:
-            raise ConfigError(f"initial thrust = {scenario.initial.thrust:g} N is the state of "
+        if context.initial_thrust is not None:
+            raise ConfigError(f"initial thrust = {context.initial_thrust:g} N is the state of "
                               f"feedback linearization's dynamic extension; the SE3 controller "
                               f"has none (it commands the thrust directly); leave the initial "
                               f"thrust None")
-        if scenario.sampled:
+        if context.sampled:
             return
-        poles = self.linear_poles(scenario.plant)
-        if np.max(rk4_amplification(poles * scenario.dt)) >= 1.0:
-            raise ConfigError(f"dt = {scenario.dt:g} s is too large for the SE3 loop poles "
+        poles = self.linear_poles(context.plant)
+        if np.max(rk4_amplification(poles * context.dt)) >= 1.0:
+            raise ConfigError(f"dt = {context.dt:g} s is too large for the SE3 loop poles "
                               f"{np.round(poles, 3).tolist()}: RK4 is unstable on them")
 
 
