@@ -42,6 +42,7 @@ KEYS = {
         "initial.position": hs.lists(hs.floats(-1.0, 1.0), min_size=2, max_size=4),
         "disturbance.tz.terms[0].phase": hs.floats(-4.0, 4.0),
         "controller.feedback": hs.sampled_from(["true", "nominal", "estimated", "oracle"]),
+        "controller.compensate": hs.sampled_from([True, False, 1]),
         "dt": hs.sampled_from([0.005, 0.002, 0.004, 0.05, 0.003]),
     },
     "realistic": {
@@ -103,6 +104,7 @@ def check_batch_against_single_runs(base, vary):
     for i, (sc, _) in enumerate(singles):
         single = simulate(sc.with_(record=False), progress=False)
         assert out.status[i] == single.status.value, i
+        assert out.label[i] == single.label, i
         assert out.t_stop[i] == pytest.approx(single.t_stop, rel=1e-12)
         for a, axis in enumerate(AXES):
             for metric in ("iae", "ise", "effort"):

@@ -176,8 +176,8 @@ def test_a_value_a_record_refuses_names_the_study_line_and_the_scenario(tmp_path
     assert not list((tmp_path / "out").glob("part-*"))  # refused before anything ran
     # a value refused when its scenario is built (a key a batch does not vary)
     st = study_from_text(study_text(grid={"estimator.order_q": [5, 99]}), "s.toml")
-    with pytest.raises(ConfigError, match=r"^s\.toml:\d+: estimator\.order_q: ESO order_q "
-                                          r"must be between 5 .*\(scenario 1 of the study"):
+    with pytest.raises(ConfigError, match=r"^s\.toml:\d+: estimator\.order_q: scenario 1 of "
+                                          r"the study: ESO order_q must be between 5 "):
         run_study(st, tmp_path / "out2")
 
 

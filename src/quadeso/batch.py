@@ -211,7 +211,7 @@ class _Group:
     n_steps: list[int]
     n_sub: list[int]
     delay: list[int]
-    label: str
+    label: list[str]
 
     def arrays(self) -> tuple:
         """(params by kind, z0, s0, dt, n_steps, n_sub, delay) as arrays."""
@@ -233,7 +233,7 @@ def _pack_range(batch: Batch, start: int, stop: int,
         if group is None:
             kernel = kernel_for(comp)
             group = groups[comp] = _Group(kernel, [], {k: [] for k in BLOCK_KINDS}, [], [],
-                                          [], [], [], [], sc.label)
+                                          [], [], [], [], [])
         if packed is None or not same:
             try:
                 packed = pack(sc, group.kernel, copy=False)
@@ -248,6 +248,7 @@ def _pack_range(batch: Batch, start: int, stop: int,
         group.n_steps.append(sc.n_steps)
         group.n_sub.append(sc.steps_per_sample)
         group.delay.append(sc.measurement_delay)
+        group.label.append(sc.label)
         if on_scenario is not None:
             on_scenario()
     return list(groups.values())
