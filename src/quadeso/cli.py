@@ -70,6 +70,48 @@ def _number(kind: str):
     return parse
 
 
+def _numbers(text: str, n: int, what: str) -> tuple[float, ...]:
+    parts = text.split(",")
+    if len(parts) != n:
+        raise argparse.ArgumentTypeError(f"{what}: expected {n} numbers separated by commas, "
+                                         f"got {text!r}")
+    return tuple(_number("any")(part) for part in parts)
+
+
+def _torque_step(text: str):
+    """``TIME:TPHI,TTHETA,TPSI[:DURATION]`` as a torque step."""
+    from quadeso.blocks.source_torque_step import TorqueStep
+
+    fields = text.split(":")
+    if len(fields) not in (2, 3):
+        raise argparse.ArgumentTypeError(f"expected TIME:TPHI,TTHETA,TPSI[:DURATION] [s, N m, "
+                                         f"s], got {text!r}")
+    time = _number("non-negative")(fields[0])
+    torque = _numbers(fields[1], 3, "torque [N m]")
+    duration = _number("positive")(fields[2]) if len(fields) == 3 else None
+    try:
+        return TorqueStep(torque=torque, time=time, duration=duration)
+    except ConfigError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _sensor_bias(text: str):
+    """``X,Y,Z[:PHI,THETA,PSI]`` as a sensor bias."""
+    from quadeso.blocks.sensor_bias import SensorBias
+
+    fields = text.split(":")
+    if len(fields) not in (1, 2):
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z[:PHI,THETA,PSI] [m, rad], got "
+                                         f"{text!r}")
+    position = _numbers(fields[0], 3, "position bias [m]")
+    attitude = _numbers(fields[1], 3, "attitude bias [rad]") if len(fields) == 2 else (
+        0.0, 0.0, 0.0)
+    return SensorBias(position=position, attitude=attitude)
+
+
+_torque_step.__name__ = "torque step"
+_sensor_bias.__name__ = "sensor bias"
+
 COMPILE_NOTICE_AFTER_S = 1.5
 
 
@@ -123,6 +165,13 @@ def _add_reading_options(p: argparse.ArgumentParser) -> None:
                         "linearized input (default: from --reading)")
     p.add_argument("--eso-init", choices=[e.value for e in EsoInit], default=None,
                    help="initial ESO state: zero or the true state (default: from --reading)")
+    p.add_argument("--torque-step", type=_torque_step, action="append", default=None,
+                   metavar="T:TPHI,TTHETA,TPSI[:DUR]",
+                   help="add a body torque [N m] from time T [s] (for DUR s; repeatable)")
+    p.add_argument("--sensor-bias", type=_sensor_bias, action="append", default=None,
+                   metavar="X,Y,Z[:PHI,THETA,PSI]",
+                   help="add a constant bias [m, rad] to the measured position and attitude "
+                        "(repeatable)")
     p.add_argument("--dt", type=_number("positive"), default=None, metavar="S",
                    help=f"RK4 step [s] (default {DEFAULT_DT}; with --execution sampled the "
                         f"largest step <= {DEFAULT_DT} that divides the control period)")
@@ -199,6 +248,10 @@ def _overrides(args: argparse.Namespace) -> dict:
         settings["control_rate"] = args.control_rate
     if args.measurement_delay:
         settings["measurement_delay"] = args.measurement_delay
+    if args.torque_step:
+        settings["sources"] = tuple(args.torque_step)
+    if args.sensor_bias:
+        settings["sensor_errors"] = tuple(args.sensor_bias)
     return settings
 
 

@@ -13,46 +13,55 @@ from types import ModuleType
 
 import numpy as np
 
-from quadeso.blocks import (
-    actuation,
-    disturbance,
-    disturbance_wind,
-    estimation,
-    metrics,
-    plant,
-    plant_rigid,
-    reference,
-    rotors,
-    sensing,
-    sensing_noisy,
-)
-from quadeso.blocks.estimation import EsoInit, EsoSettings
+from quadeso.blocks import registry
+from quadeso.blocks.registry import module
+from quadeso.blocks.slots import MAX_SENSOR_ERRORS, MAX_SOURCES, NO_SENSOR_ERROR, NO_SOURCE
 from quadeso.errors import ConfigError
 from quadeso.kernel.build import Composition, kernel_for
-from quadeso.scenario import PlantModel, Scenario
+from quadeso.scenario import Scenario
 
 BLOCK_KINDS = ("plant", "actuation", "sensing", "disturbance", "reference", "estimation",
                "control")
 """Order of the blocks' parameter records in every kernel call."""
 
+METRICS = "quadeso.blocks.metrics"
+NO_ESTIMATOR = "quadeso.blocks.estimation"
+"""The block of a scenario without estimator: the ESO module with no axis."""
+
+
+def block_names(scenario: Scenario) -> dict[str, str]:
+    """The registered name of each block kind the scenario runs."""
+    return {
+        "plant": scenario.plant_model.value,
+        "actuation": "ideal" if scenario.rotors is None else "rotors",
+        "sensing": "ideal" if scenario.sensors is None else "sensors",
+        "disturbance": "sines" if scenario.wind is None else "sines-wind",
+        "reference": "sines",
+    }
+
 
 def estimation_module(scenario: Scenario) -> ModuleType:
     """The estimation block of the scenario (the ESO module, with no axis, when it has none)."""
     if scenario.estimator is None:
-        return estimation
+        return importlib.import_module(NO_ESTIMATOR)
     return importlib.import_module(scenario.estimator.MODULE)
 
 
 def composition(scenario: Scenario) -> Composition:
-    """Which block modules and which execution the scenario's loop uses."""
+    """Which block modules and which execution the scenario's loop uses (none imported)."""
+    names = block_names(scenario)
+    sources = [s.MODULE for s in scenario.sources]
+    sources += [NO_SOURCE] * (MAX_SOURCES - len(sources))
+    errors = [e.MODULE for e in scenario.sensor_errors]
+    errors += [NO_SENSOR_ERROR] * (MAX_SENSOR_ERRORS - len(errors))
     return Composition(
-        plant=(plant_rigid if scenario.plant_model is PlantModel.RIGID_BODY else plant).__name__,
-        actuation=(actuation if scenario.rotors is None else rotors).__name__,
-        sensing=(sensing if scenario.sensors is None else sensing_noisy).__name__,
-        disturbance=(disturbance if scenario.wind is None else disturbance_wind).__name__,
-        reference=reference.__name__, estimation=estimation_module(scenario).__name__,
-        control=scenario.controller.MODULE, metrics=metrics.__name__,
-        sampled=scenario.sampled)
+        plant=registry.PLANTS[names["plant"]], actuation=registry.ACTUATION[names["actuation"]],
+        sensing=registry.SENSING[names["sensing"]],
+        disturbance=registry.DISTURBANCES[names["disturbance"]],
+        reference=registry.REFERENCES[names["reference"]],
+        estimation=(NO_ESTIMATOR if scenario.estimator is None else scenario.estimator.MODULE),
+        control=scenario.controller.MODULE, metrics=METRICS, sampled=scenario.sampled,
+        source0=sources[0], source1=sources[1], error0=errors[0], error1=errors[1])
 
 
 @dataclass(frozen=True)
@@ -113,26 +122,53 @@ def _packed(fn, *args) -> np.ndarray:
     return rec
 
 
-def pack_params(scenario: Scenario, copy: bool = True) -> dict[str, np.ndarray]:
-    """Block kind -> 0-d parameter record (remembered ones when ``copy`` is False: read only)."""
+def _composite(dtype: np.dtype, parts: dict[str, np.ndarray]) -> np.ndarray:
+    rec = np.zeros((), dtype=dtype)
+    for name, part in parts.items():
+        rec[name] = part
+    return rec
+
+
+def pack_params(scenario: Scenario, kernel: ModuleType,
+                copy: bool = True) -> dict[str, np.ndarray]:
+    """Block kind -> 0-d parameter record (remembered ones when ``copy`` is False: read only).
+
+    The disturbance record holds the disturbance block's and each source slot's
+    (``kernel.PD_DTYPE``), the sensing record the sensing block's and each sensor-error
+    slot's (``kernel.PS_DTYPE``).
+    """
+    comp = composition(scenario)
     payload = scenario.payload
+    ctx = scenario.context
     rate = scenario.controller.needs_disturbance_rate or (
         scenario.estimator is not None and scenario.estimator.needs_chain)
-    ctrl = scenario.controller.for_context(scenario.context)
+    ctrl = scenario.controller.for_context(ctx)
+    plant = module(comp.plant)
+    if scenario.sensors is None:
+        sensed = _packed(module(comp.sensing).pack)
+    else:
+        sensed = _packed(module(comp.sensing).pack, scenario.sensors, scenario.control_rate,
+                         scenario.seed)
+    if scenario.wind is None:
+        disturbed = _packed(module(comp.disturbance).pack, scenario.disturbance, rate,
+                            scenario.dt)
+    else:
+        disturbed = _packed(module(comp.disturbance).pack, scenario.disturbance, scenario.wind,
+                            rate, scenario.dt, scenario.seed)
+    sources = [_packed(module(s.MODULE).pack, s, ctx) for s in scenario.sources]
+    sources += [_packed(module(NO_SOURCE).pack)] * (MAX_SOURCES - len(sources))
+    errors = [_packed(module(e.MODULE).pack, e, ctx) for e in scenario.sensor_errors]
+    errors += [_packed(module(NO_SENSOR_ERROR).pack)] * (MAX_SENSOR_ERRORS - len(errors))
     params = {
         "plant": _packed(plant.pack, scenario.plant,
                          *((payload.mass, payload.time) if payload else ())),
-        "actuation": (_packed(actuation.pack) if scenario.rotors is None
-                      else _packed(rotors.pack, scenario.rotors)),
-        "sensing": (_packed(sensing.pack) if scenario.sensors is None
-                    else _packed(sensing_noisy.pack, scenario.sensors, scenario.control_rate,
-                            scenario.seed)),
-        "disturbance": (
-            _packed(disturbance.pack, scenario.disturbance, rate, scenario.dt)
-            if scenario.wind is None
-            else _packed(disturbance_wind.pack, scenario.disturbance, scenario.wind, rate,
-                         scenario.dt, scenario.seed)),
-        "reference": _packed(reference.pack, scenario.reference,
+        "actuation": (_packed(module(comp.actuation).pack) if scenario.rotors is None
+                      else _packed(module(comp.actuation).pack, scenario.rotors)),
+        "sensing": _composite(kernel.PS_DTYPE, {"base": sensed, "e0": errors[0],
+                                                "e1": errors[1]}),
+        "disturbance": _composite(kernel.PD_DTYPE, {"base": disturbed, "s0": sources[0],
+                                                    "s1": sources[1]}),
+        "reference": _packed(module(comp.reference).pack, scenario.reference,
                              scenario.controller.reference_order, scenario.dt),
         "estimation": _packed(estimation_module(scenario).pack, scenario.estimator,
                               scenario.sample_period, scenario.controller.reads_estimates,
@@ -145,12 +181,14 @@ def pack_params(scenario: Scenario, copy: bool = True) -> dict[str, np.ndarray]:
 def initial_states(scenario: Scenario,
                    eso0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(z0, s0) of the scenario, with ESO initial state ``eso0`` (zero if None)."""
-    x0 = plant.initial_state(scenario.initial.position, scenario.initial.yaw)
+    comp = composition(scenario)
+    x0 = module(comp.plant).initial_state(scenario.initial.position, scenario.initial.yaw)
+    actuation = module(comp.actuation)
     xa0 = (actuation.initial_state() if scenario.rotors is None else
-           rotors.initial_state(scenario.rotors, scenario.initial.thrust_for(scenario.plant)))
+           actuation.initial_state(scenario.rotors, scenario.initial.thrust_for(scenario.plant)))
     xc0 = scenario.controller.initial_state(scenario.context)
     xe0 = estimation_module(scenario).initial_state(eso0)
-    xq0 = np.zeros(metrics.N_STATE)
+    xq0 = np.zeros(module(METRICS).N_STATE)
     if scenario.sampled:
         return np.concatenate([x0, xa0, xq0]), np.concatenate([xc0, xe0])
     return np.concatenate([x0, xa0, xc0, xe0, xq0]), np.zeros(0)
@@ -162,11 +200,11 @@ def pack(scenario: Scenario, kernel: ModuleType | None = None, copy: bool = True
     ``copy`` False shares the remembered parameter records (for callers that only read them).
     """
     kernel = kernel or kernel_for(composition(scenario))
-    params = pack_params(scenario, copy)
+    params = pack_params(scenario, kernel, copy)
     eso0 = None
     # ESO init 'measurement' needs nothing here: the loop starts every estimator from its
     # first measurement (``start`` of the estimation block).
-    if isinstance(scenario.estimator, EsoSettings) and scenario.estimator.init is EsoInit.TRUE:
+    if scenario.estimator is not None and scenario.estimator.starts_at_true_state:
         eso0 = _true_eso_state(scenario, kernel, params)
     z0, s0 = initial_states(scenario, eso0)
     return Packed(params, z0, s0)
@@ -180,6 +218,7 @@ def _true_eso_state(scenario: Scenario, kernel: ModuleType,
     ESO compensates; a few fixed-point passes settle it (one suffices with an exact model).
     """
     from quadeso.analysis import lumped_disturbance_at, true_output_derivatives_at
+    from quadeso.blocks import estimation
 
     if not scenario.controller.has_linearized_input:
         raise ConfigError(f"ESO init 'true' starts the ESO at the true lumped disturbance "

@@ -22,6 +22,12 @@ from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.control.dfl import FeedbackLinearization
 from quadeso.blocks.estimation import EsoSettings
 from quadeso.blocks.estimation_base import EstimatorSettings
+from quadeso.blocks.slots import (
+    MAX_SENSOR_ERRORS,
+    MAX_SOURCES,
+    DisturbanceSource,
+    SensorError,
+)
 from quadeso.disturbances import Disturbance, paper_disturbance
 from quadeso.errors import ConfigError
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
@@ -202,6 +208,12 @@ class Scenario:
         Steady wind, turbulence and gusts acting through drag; None: still air.
     payload : Payload or None
         A mass step of the plant; None: none.
+    sources : tuple of DisturbanceSource
+        Further disturbance sources, added to the disturbance block's force and torque (at
+        most :data:`quadeso.blocks.slots.MAX_SOURCES`; e.g. a torque step).
+    sensor_errors : tuple of SensorError
+        Errors applied to the measurement after the sensing block (at most
+        :data:`quadeso.blocks.slots.MAX_SENSOR_ERRORS`; e.g. a constant bias).
     seed : int
         Seed of the run's random numbers (sensor noise, turbulence), >= 0.
     """
@@ -224,6 +236,8 @@ class Scenario:
     sensors: Sensors | None = None
     wind: Wind | None = None
     payload: Payload | None = None
+    sources: tuple[DisturbanceSource, ...] = ()
+    sensor_errors: tuple[SensorError, ...] = ()
     seed: int = 0
     _context: Context | None = field(default=None, init=False, repr=False, compare=False)
 
@@ -242,6 +256,17 @@ class Scenario:
             if getattr(self, name) is not None and not isinstance(getattr(self, name), kind):
                 raise ConfigError(f"scenario {name} must be a {kind.__name__} or None, got "
                                   f"{getattr(self, name)!r}")
+        for name, kind, most in (("sources", DisturbanceSource, MAX_SOURCES),
+                                 ("sensor_errors", SensorError, MAX_SENSOR_ERRORS)):
+            items = getattr(self, name)
+            if not isinstance(items, tuple | list) or not all(isinstance(v, kind)
+                                                              for v in items):
+                raise ConfigError(f"scenario {name} must be a tuple of {kind.__name__} "
+                                  f"records, got {items!r}")
+            if len(items) > most:
+                raise ConfigError(f"scenario {name}: at most {most} may be given, got "
+                                  f"{len(items)}")
+            object.__setattr__(self, name, tuple(items))
         object.__setattr__(self, "execution", check_enum("execution", self.execution, Execution))
         object.__setattr__(self, "plant_model", check_enum("plant_model", self.plant_model,
                                                            PlantModel))
@@ -343,6 +368,8 @@ class Scenario:
         if self.estimator is not None:
             checked(self.estimator, context)
         checked(self.controller, context)
+        for block in (*self.sources, *self.sensor_errors):
+            checked(block, context)
 
     @property
     def context(self) -> Context:
@@ -356,7 +383,8 @@ class Scenario:
             plant_model=self.plant_model.value, initial_position=self.initial.position,
             initial_yaw=self.initial.yaw, initial_thrust=self.initial.thrust,
             measurement_every=self.measurement_every, estimator_axes=self.estimator_axes(),
-            ideal=self.ideal, exact_state=self.sensors is None, still_air=self.wind is None,
+            ideal=self.ideal, exact_state=self.sensors is None and not self.sensor_errors,
+            still_air=self.wind is None,
             ideal_actuation=self.rotors is None, controller_label=ctrl.label,
             controller_provides_chain=ctrl.provides_chain,
             controller_reads_estimates=ctrl.reads_estimates)
@@ -365,7 +393,8 @@ class Scenario:
     def ideal(self) -> bool:
         """Whether the plant is the paper's model under the paper's ideal conditions."""
         return (self.plant_model is PlantModel.PAPER and self.rotors is None
-                and self.sensors is None and self.wind is None and self.payload is None)
+                and self.sensors is None and self.wind is None and self.payload is None
+                and not self.sources and not self.sensor_errors)
 
     @property
     def random(self) -> bool:

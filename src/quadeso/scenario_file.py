@@ -43,6 +43,7 @@ import numpy as np
 
 from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.estimation_base import EstimatorSettings
+from quadeso.blocks.slots import DisturbanceSource, SensorError
 from quadeso.errors import ConfigError
 from quadeso.scenario import Scenario
 from quadeso.validation import show
@@ -409,6 +410,8 @@ def _build(hint: Any, value: Any, key: str, src: Source) -> Any:
         return _build_controller(value, key, src, allows_none)
     if isinstance(hint, type) and issubclass(hint, EstimatorSettings):
         return _build_estimator(value, key, src, allows_none)
+    if isinstance(hint, type) and issubclass(hint, DisturbanceSource | SensorError):
+        return _build_listed(hint, value, key, src)
     if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return _build_record(hint, value, key, src, allows_none=allows_none)
     if typing.get_origin(hint) is tuple:
@@ -459,6 +462,27 @@ def _build_estimator(value: Any, key: str, src: Source,
                              f"{list(kinds)}, default {default!r})"
                              f"{' or ' + repr(NONE) if allows_none else ''}, got {show(value)}")
     kind = value.get(KIND_KEY, default)
+    if not isinstance(kind, str) or kind not in kinds:
+        raise src.error(_child(key, KIND_KEY), f"must be one of {list(kinds)}, got {show(kind)}")
+    rest = {k: v for k, v in value.items() if k != KIND_KEY}
+    return _build_record(kinds[kind], rest, key, src, extra=(KIND_KEY,))
+
+
+def _listed_registry(cls: type) -> dict[str, str]:
+    from quadeso.blocks import registry
+
+    return registry.SOURCES if issubclass(cls, DisturbanceSource) else registry.SENSOR_ERRORS
+
+
+def _build_listed(base: type, value: Any, key: str, src: Source) -> Any:
+    """A source or sensor error from its table, its class named by ``kind``."""
+    from quadeso.blocks.registry import record_classes
+
+    kinds = record_classes(_listed_registry(base))
+    if not isinstance(value, dict) or KIND_KEY not in value:
+        raise src.error(key, f"must be a table with {KIND_KEY} = one of {list(kinds)}, got "
+                             f"{show(value)}")
+    kind = value[KIND_KEY]
     if not isinstance(kind, str) or kind not in kinds:
         raise src.error(_child(key, KIND_KEY), f"must be one of {list(kinds)}, got {show(kind)}")
     rest = {k: v for k, v in value.items() if k != KIND_KEY}
@@ -564,6 +588,10 @@ def _plain(value: Any) -> Any:
             out[KIND_KEY] = _kind_of(value)
         elif isinstance(value, EstimatorSettings):
             out[KIND_KEY] = _kind_of_class(type(value))
+        elif isinstance(value, DisturbanceSource | SensorError):
+            from quadeso.blocks.registry import kind_of
+
+            out[KIND_KEY] = kind_of(_listed_registry(type(value)), value)
         for f in dataclasses.fields(value):
             if f.init:
                 out[f.name] = _plain(getattr(value, f.name))

@@ -235,6 +235,11 @@ class EsoSettings(EstimatorSettings):
         """The ESO estimates the outputs' derivatives as well as the disturbance."""
         return True
 
+    @property
+    def starts_at_true_state(self) -> bool:
+        """With init 'true', the ESO starts at the true output derivatives and disturbance."""
+        return self.init is EsoInit.TRUE
+
     def check(self, context: Context) -> None:
         """Refuse what the scenario cannot give: an initial state, a multi-rate mode, a step.
 

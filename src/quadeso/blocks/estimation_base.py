@@ -36,6 +36,11 @@ class EstimatorSettings:
         return False
 
     @property
+    def starts_at_true_state(self) -> bool:
+        """Whether its initial state is computed from the true state at t = 0 when packed."""
+        return False
+
+    @property
     def needs_chain(self) -> bool:
         """Whether it reads the controller's chain state (the linearized system's full state)."""
         return False

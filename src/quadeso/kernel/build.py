@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
+import re
 import sys
 import tempfile
 import threading
@@ -13,6 +14,7 @@ from pathlib import Path
 from types import ModuleType
 
 import quadeso
+from quadeso.blocks.slots import NO_SENSOR_ERROR, NO_SOURCE
 from quadeso.kernel.template import SOURCE
 
 CACHE_ENV = "QUADESO_CACHE_DIR"
@@ -29,6 +31,9 @@ class Composition:
         Import paths of the block modules.
     sampled : bool
         False: continuous execution; True: controller and estimator at their own rate.
+    source0, source1, error0, error1 : str
+        Import paths of the blocks in the disturbance-source and sensor-error slots (the null
+        blocks of :mod:`quadeso.blocks.slots` when empty).
     """
 
     plant: str
@@ -40,16 +45,22 @@ class Composition:
     control: str
     metrics: str
     sampled: bool
+    source0: str = NO_SOURCE
+    source1: str = NO_SOURCE
+    error0: str = NO_SENSOR_ERROR
+    error1: str = NO_SENSOR_ERROR
 
     def modules(self) -> tuple[str, ...]:
-        """Import paths of the eight block modules."""
+        """Import paths of the block modules, the slots' last."""
         return (self.plant, self.actuation, self.sensing, self.disturbance, self.reference,
-                self.estimation, self.control, self.metrics)
+                self.estimation, self.control, self.metrics, self.source0, self.source1,
+                self.error0, self.error1)
 
     @property
     def description(self) -> str:
         """One line naming the blocks and the execution."""
-        names = [m.rsplit(".", 1)[-1] for m in self.modules()]
+        names = [m.rsplit(".", 1)[-1] for m in self.modules()
+                 if m not in (NO_SOURCE, NO_SENSOR_ERROR)]
         return f"{', '.join(names)}; {'sampled' if self.sampled else 'continuous'} execution"
 
     def source(self) -> str:
@@ -58,7 +69,9 @@ class Composition:
                              actuation=self.actuation, sensing=self.sensing,
                              disturbance=self.disturbance, reference=self.reference,
                              estimation=self.estimation, control=self.control,
-                             metrics=self.metrics, sampled=self.sampled)
+                             metrics=self.metrics, sampled=self.sampled,
+                             source0=self.source0, source1=self.source1, error0=self.error0,
+                             error1=self.error1)
 
 
 def cache_dir() -> Path:
@@ -124,9 +137,11 @@ def kernel_name(comp: Composition, source: str | None = None) -> str:
         spec = importlib.util.find_spec(module)
         if spec is not None and spec.origin and not spec.origin.startswith(_PACKAGE_ROOT):
             digest.update(Path(spec.origin).read_bytes())
-    control = comp.control.rsplit(".", 1)[-1]
-    execution = "sampled" if comp.sampled else "continuous"
-    return f"quadeso_loop_{control}_{execution}_{digest.hexdigest()[:20]}"
+    names = [m.rsplit(".", 1)[-1] for m in comp.modules()
+             if m not in (NO_SOURCE, NO_SENSOR_ERROR)]
+    names.append("sampled" if comp.sampled else "continuous")
+    stem = re.sub(r"[^A-Za-z0-9]+", "_", "_".join(names))
+    return f"quadeso_loop_{stem}_{digest.hexdigest()[:20]}"
 
 
 def kernel_for(comp: Composition) -> ModuleType:

@@ -44,11 +44,26 @@ import {reference} as R
 import {estimation} as E
 import {control} as C
 import {metrics} as M
+import {source0} as S0
+import {source1} as S1
+import {error0} as SE0
+import {error1} as SE1
 
 SAMPLED = {sampled}
+SOURCES = not (S0.NULL and S1.NULL)
+"""Whether a source slot holds a source (a constant: without one, no sum is compiled)."""
 CHAIN = E.NEEDS_CHAIN
 """Whether the estimator reads the controller's chain state (a constant: numba compiles the
 call only for such an estimator)."""
+
+PD_DTYPE = np.dtype([("base", D.PARAMS_DTYPE), ("s0", S0.PARAMS_DTYPE),
+                     ("s1", S1.PARAMS_DTYPE)])
+"""Parameters of the disturbance: the disturbance block's and each source slot's."""
+WD_DTYPE = np.dtype([("base", D.WORK_DTYPE), ("s0", S0.WORK_DTYPE), ("s1", S1.WORK_DTYPE)])
+PS_DTYPE = np.dtype([("base", SN.PARAMS_DTYPE), ("e0", SE0.PARAMS_DTYPE),
+                     ("e1", SE1.PARAMS_DTYPE)])
+"""Parameters of the measurement: the sensing block's and each sensor-error slot's."""
+WS_DTYPE = np.dtype([("base", SN.WORK_DTYPE), ("e0", SE0.WORK_DTYPE), ("e1", SE1.WORK_DTYPE)])
 
 NP = P.N_STATE
 NA = A.N_STATE
@@ -82,6 +97,7 @@ BUS_DTYPE = np.dtype([
     ("cmd", "f8", (4,)), ("v", "f8", (4,)), ("aux", "f8", (NAUX,)), ("u", "f8", (4,)),
     ("u_lim", "f8", (4,)), ("v_app", "f8", (4,)), ("wind", "f8", (3,)),
     ("fresh", "f8", (4,)), ("chain", "f8", (4, 4)),
+    ("d_force", "f8", (3,)), ("d_torque", "f8", (3,)), ("d_force_dot", "f8", (3,)),
 ])
 
 SIG_U = 0
@@ -108,7 +124,7 @@ compiled loop."""
 
 
 SCRATCH_DTYPE = np.dtype([
-    ("bus", BUS_DTYPE), ("wa", A.WORK_DTYPE), ("ws", SN.WORK_DTYPE), ("wd", D.WORK_DTYPE),
+    ("bus", BUS_DTYPE), ("wa", A.WORK_DTYPE), ("ws", WS_DTYPE), ("wd", WD_DTYPE),
     ("wr", R.WORK_DTYPE), ("we", E.WORK_DTYPE), ("wc", C.WORK_DTYPE),
     ("z", "f8", (NZ,)), ("z_next", "f8", (NZ,)), ("z_stage", "f8", (NZ,)), ("k", "f8", (4, NZ)),
     ("s", "f8", (NS,)),
@@ -121,13 +137,48 @@ reference count."""
 
 
 @jit_inline
+def disturb(t, x, pd, wd, bus):
+    """The disturbance block's outputs on the bus, plus what each source slot adds.
+
+    With sources, the block writes into its own bus fields (it may keep them while the time
+    does not change) and the sum is formed at every call.
+    """
+    if not SOURCES:
+        D.evaluate(t, x, pd["base"], wd["base"], bus["force"], bus["torque"], bus["v_dist"],
+                   bus["force_dot"], bus["wind"])
+        return
+    D.evaluate(t, x, pd["base"], wd["base"], bus["d_force"], bus["d_torque"], bus["v_dist"],
+               bus["d_force_dot"], bus["wind"])
+    force, torque, force_dot = bus["force"], bus["torque"], bus["force_dot"]
+    for i in range(3):
+        force[i] = bus["d_force"][i]
+        torque[i] = bus["d_torque"][i]
+        force_dot[i] = bus["d_force_dot"][i]
+    S0.add(t, x, pd["s0"], wd["s0"], force, torque, force_dot)
+    S1.add(t, x, pd["s1"], wd["s1"], force, torque, force_dot)
+
+
+@jit_inline
+def measure(t, x, pp, ps, ws, bus, xm, att_m, oracle, fresh):
+    """The sensing block's measurement, then each sensor-error slot applied to it."""
+    SN.measure(t, x, bus["att"], bus["force"], bus["force_dot"], pp, ps["base"], ws["base"], xm,
+               att_m, oracle, fresh)
+    SE0.apply(t, ps["e0"], ws["e0"], xm, att_m)
+    SE1.apply(t, ps["e1"], ws["e1"], xm, att_m)
+
+
+@jit_inline
 def new_scratch(pa, ps, pd, pr, pe, pc):
     """The (1,)-array of SCRATCH_DTYPE for one run, each block's work prepared."""
     buf = np.zeros(1, dtype=SCRATCH_DTYPE)
     w = buf[0]
     A.init_work(pa, w["wa"])
-    SN.init_work(ps, w["ws"])
-    D.init_work(pd, w["wd"])
+    SN.init_work(ps["base"], w["ws"]["base"])
+    SE0.init_work(ps["e0"], w["ws"]["e0"])
+    SE1.init_work(ps["e1"], w["ws"]["e1"])
+    D.init_work(pd["base"], w["wd"]["base"])
+    S0.init_work(pd["s0"], w["wd"]["s0"])
+    S1.init_work(pd["s1"], w["wd"]["s1"])
     R.init_work(pr, w["wr"])
     E.init_work(pe, w["we"])
     C.init_work(pc, w["wc"])
@@ -146,11 +197,9 @@ def rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we, wc, bus, dz, 
     xc = z[OC:OC + NC]
     xe = z[OE:OE + NE]
     P.attitude(x, bus["att"])
-    D.evaluate(t, x, pd, wd, bus["force"], bus["torque"], bus["v_dist"], bus["force_dot"],
-               bus["wind"])
+    disturb(t, x, pd, wd, bus)
     R.evaluate(t, pr, wr, bus["ref"])
-    SN.measure(t, x, bus["att"], bus["force"], bus["force_dot"], pp, ps, ws, bus["xm"],
-               bus["att_m"], bus["oracle"], bus["fresh"])
+    measure(t, x, pp, ps, ws, bus, bus["xm"], bus["att_m"], bus["oracle"], bus["fresh"])
     P.outputs(bus["xm"], bus["y"])
     if CHAIN:
         C.chain(t, xc, bus["xm"], bus["att_m"], bus["oracle"], pc, wc, bus["chain"])
@@ -182,8 +231,7 @@ def plant_rhs_into(t, z, pp, pa, pd, pr, wa, wd, wr, bus, dz):
     x = z[0:NP]
     xa = z[OA:OA + NA]
     P.attitude(x, bus["att"])
-    D.evaluate(t, x, pd, wd, bus["force"], bus["torque"], bus["v_dist"], bus["force_dot"],
-               bus["wind"])
+    disturb(t, x, pd, wd, bus)
     R.evaluate(t, pr, wr, bus["ref"])
     A.output(xa, bus["cmd"], pa, wa, bus["u"])
     P.derivative(t, x, bus["att"], bus["u"], bus["force"], bus["torque"], pp, dz[0:NP])
@@ -199,14 +247,12 @@ def sample_into(t, z, s, k, delay, h, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr
     """Sampled execution: the k-th control sample at time t; returns the status."""
     x = z[0:NP]
     P.attitude(x, bus["att"])
-    D.evaluate(t, x, pd, wd, bus["force"], bus["torque"], bus["v_dist"], bus["force_dot"],
-               bus["wind"])
+    disturb(t, x, pd, wd, bus)
     R.evaluate(t, pr, wr, bus["ref"])
     depth = delay + 1
     row = k % depth
-    SN.measure(t, x, bus["att"], bus["force"], bus["force_dot"], pp, ps, ws, hist[row, 0:NP],
-               hist[row, NP:NP + NT], hist[row, NP + NT:NP + NT + NO],
-               hist[row, NP + NT + NO:NM])
+    measure(t, x, pp, ps, ws, bus, hist[row, 0:NP], hist[row, NP:NP + NT],
+            hist[row, NP + NT:NP + NT + NO], hist[row, NP + NT + NO:NM])
     if k == 0:
         for i in range(1, depth):
             copy_into(hist[i], hist[0])
@@ -314,7 +360,7 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
                 status = st.INTERRUPTED
                 break
         t = n * dt
-        D.begin_step(t, pd, wd)
+        D.begin_step(t, pd["base"], wd["base"])
         R.begin_step(t, pr, wr)
         if SAMPLED and n % n_sub == 0 and n < n_steps:
             status = sample_into(t, z, s, k_sample, delay, h_sample, pp, pa, ps, pd, pr, pe, pc,
@@ -394,7 +440,7 @@ def started(z0, pp, pa, ps, pd, pr, pe, pc):
     """
     buf = new_scratch(pa[0], ps[0], pd[0], pr[0], pe[0], pc[0])
     w = buf[0]
-    D.begin_step(0.0, pd[0], w["wd"])
+    D.begin_step(0.0, pd[0]["base"], w["wd"]["base"])
     R.begin_step(0.0, pr[0], w["wr"])
     z = w["z_stage"]
     copy_into(z, z0)

@@ -1,0 +1,28 @@
+"""The null sensor error: fills an empty sensor-error slot of the loop; changes nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadeso._jit import jit_inline
+
+NULL = True
+"""An empty slot (the loop compiles nothing for it)."""
+
+PARAMS_DTYPE = np.dtype([("unused", "f8")])
+WORK_DTYPE = np.dtype([("unused", "f8")])
+
+
+def pack(record: object = None, context: object = None) -> np.ndarray:
+    """The 0-d parameter record (nothing to pack)."""
+    return np.zeros((), dtype=PARAMS_DTYPE)
+
+
+@jit_inline
+def init_work(p, w) -> None:
+    """Nothing to prepare."""
+
+
+@jit_inline
+def apply(t: float, p, w, xm: np.ndarray, att_m: np.ndarray) -> None:
+    """Change nothing."""
