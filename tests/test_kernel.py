@@ -154,3 +154,23 @@ def test_the_big_pieces_of_a_loop_are_never_compiled_for_a_literal_argument(samp
     assert signatures
     for sig in signatures:
         assert not any(isinstance(a, types.Literal) for a in sig), sig
+
+
+def test_only_the_composition_header_of_the_loop_is_generated():
+    from pathlib import Path
+
+    import quadeso.kernel.loop as loop
+    from quadeso.compose import composition
+    from quadeso.experiments import experiment_config
+    from quadeso.kernel.template import BEGIN, END
+
+    text = Path(loop.__file__).read_text()
+    head, tail = text[:text.index(BEGIN)], text[text.index(END) + len(END):]
+    for sc in (experiment_config("hover", "sf-eso"),
+               experiment_config("hover", "pid", conditions="realistic")):
+        source = composition(sc).source()
+        assert source.startswith(head) and source.endswith(tail)
+        header = source[len(head):len(source) - len(tail)]
+        assert all(line.startswith(("import ", "SAMPLED = ", "#")) or not line
+                   for line in header.splitlines())
+        assert f"import {sc.controller.MODULE} as C" in header

@@ -77,7 +77,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from quadeso._jit import jit_inline
 from quadeso.errors import ConfigError
@@ -294,6 +293,8 @@ def _lower_factor(m: np.ndarray) -> np.ndarray:
     rounding) the triangular factor of its eigen-decomposition square root with the negative
     eigenvalues clipped to zero.
     """
+    import scipy.linalg  # here: importing quadeso costs no scipy.linalg until it is needed
+
     m = 0.5 * (m + m.T)
     try:
         return scipy.linalg.cholesky(m, lower=True)
@@ -361,6 +362,7 @@ def discretize(d: Dryden, airspeed: float, h: float) -> DrydenFilter:
     ConfigError
         If ``airspeed`` is negative or ``h`` is not positive, or either is not finite.
     """
+    import scipy.linalg
     h = check_positive("turbulence sample period h [s]", h)
     a, b, c = state_space(d, airspeed)
     ad = np.zeros((N_AXES, N_STATES, N_STATES))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import os
@@ -15,7 +16,7 @@ from types import ModuleType
 
 import quadeso
 from quadeso.blocks.slots import NO_SENSOR_ERROR, NO_SOURCE
-from quadeso.kernel.template import SOURCE
+from quadeso.kernel.template import BEGIN, END, HEADER
 
 CACHE_ENV = "QUADESO_CACHE_DIR"
 """Environment variable naming the folder of generated loops (and numba's cache of them)."""
@@ -64,14 +65,25 @@ class Composition:
         return f"{', '.join(names)}; {'sampled' if self.sampled else 'continuous'} execution"
 
     def source(self) -> str:
-        """Python source of the loop."""
-        return SOURCE.format(description=self.description, plant=self.plant,
+        """Python source of the loop: :mod:`quadeso.kernel.loop` with this composition's header."""
+        loop = _loop_text()
+        start, stop = loop.index(BEGIN), loop.index(END) + len(END)
+        return loop[:start] + self.header() + loop[stop:]
+
+    def header(self) -> str:
+        """The composition lines of the loop's source."""
+        return HEADER.format(description=self.description, plant=self.plant,
                              actuation=self.actuation, sensing=self.sensing,
                              disturbance=self.disturbance, reference=self.reference,
                              estimation=self.estimation, control=self.control,
                              metrics=self.metrics, sampled=self.sampled,
                              source0=self.source0, source1=self.source1, error0=self.error0,
                              error1=self.error1)
+
+
+@functools.cache
+def _loop_text() -> str:
+    return (Path(__file__).parent / "loop.py").read_text(encoding="utf-8")
 
 
 def cache_dir() -> Path:
@@ -84,7 +96,7 @@ def cache_dir() -> Path:
 
 
 COMPILED_SOURCES = ("_jit.py", "dynamics.py", "params.py", "rng.py", "signals.py",
-                    "states.py", "status.py", "kernel/template.py", "blocks")
+                    "states.py", "status.py", "kernel/loop.py", "kernel/template.py", "blocks")
 """Files and folders of the package whose code the compiled loop contains."""
 
 

@@ -7,14 +7,12 @@ interface; it becomes available by name through one line of :data:`CONTROLLERS`.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from quadeso.blocks.control import adrc, dfl, lqr, pid, se3
 from quadeso.blocks.control.base import ControllerParams
-from quadeso.blocks.estimation import EsoSettings
 from quadeso.blocks.estimation_base import EstimatorSettings
-from quadeso.blocks.estimation_ldo import LdoSettings
 from quadeso.errors import ConfigError
 from quadeso.validation import show
 
@@ -33,34 +31,40 @@ class ControllerPreset:
     options: tuple[str, ...]
 
 
-def _dfl(compensate: bool, feedforward: bool = False, observer: type = EsoSettings,
+def _record(path: str) -> type:
+    """The class at ``module:Class``, imported when a controller is first made."""
+    name, _, cls = path.partition(":")
+    return getattr(importlib.import_module(name), cls)
+
+
+def _dfl(compensate: bool, feedforward: bool = False,
+         observer_path: str = "quadeso.blocks.estimation:EsoSettings",
          option: str = "eso") -> Callable[..., tuple[ControllerParams, EstimatorSettings | None]]:
-    """Feedback linearization with the estimator ``observer``, given by the option ``option``."""
+    """Feedback linearization with the estimator at ``observer_path``, the option ``option``."""
     def make(**options) -> tuple[ControllerParams, EstimatorSettings | None]:
+        observer = _record(observer_path)
         est = options.pop(option, None)
         if est is not None and not isinstance(est, observer):
             raise ConfigError(f"controller option {option} must be an {observer.__name__} or "
                               f"None, got {show(est)}")
         options.setdefault("reference_feedforward", feedforward)
-        ctrl = dfl.FeedbackLinearization(compensate=compensate, **options)
+        ctrl = _record("quadeso.blocks.control.dfl:FeedbackLinearization")(
+            compensate=compensate, **options)
         return ctrl, ((observer() if est is None else est) if ctrl.needs_estimator else None)
     return make
 
 
-def _pid(eso: EsoSettings | None = None, **options) -> tuple[ControllerParams, None]:
-    return pid.CascadedPID(**options), None
+def _plain(path: str) -> Callable[..., tuple[ControllerParams, None]]:
+    """A controller without estimator, its record at ``path`` (``module:Class``)."""
+    def make(**options) -> tuple[ControllerParams, None]:
+        return _record(path)(**options), None
+    return make
 
 
-def _lqr(**options) -> tuple[ControllerParams, None]:
-    return lqr.HoverLQR(**options), None
-
-
-def _se3(**options) -> tuple[ControllerParams, None]:
-    return se3.GeometricSE3(**options), None
-
-
-def _adrc(**options) -> tuple[ControllerParams, None]:
-    return adrc.LinearADRC(**options), None
+_pid = _plain("quadeso.blocks.control.pid:CascadedPID")
+_lqr = _plain("quadeso.blocks.control.lqr:HoverLQR")
+_se3 = _plain("quadeso.blocks.control.se3:GeometricSE3")
+_adrc = _plain("quadeso.blocks.control.adrc:LinearADRC")
 
 
 _DFL_OPTIONS = ("eso", "gains", "feedback", "reference_feedforward", "model")
@@ -85,7 +89,8 @@ CONTROLLERS: dict[str, ControllerPreset] = {p.name: p for p in (
     ControllerPreset("sf-ldo", "dynamic feedback linearization, state feedback and "
                      "compensation by a linear disturbance observer on the full linearized "
                      "state (which it needs: ideal sensing and actuation only)",
-                     _dfl(True, observer=LdoSettings, option="ldo"), _LDO_OPTIONS),
+                     _dfl(True, observer_path="quadeso.blocks.estimation_ldo:LdoSettings",
+                          option="ldo"), _LDO_OPTIONS),
     ControllerPreset("pid", "cascaded PID: position PID -> thrust and attitude targets -> "
                      "attitude PD", _pid, _PID_OPTIONS),
     ControllerPreset("lqr", "LQR on the hover linearization (Bryson's-rule weights), "
