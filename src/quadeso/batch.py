@@ -236,7 +236,7 @@ def _pack_range(batch: Batch, start: int, stop: int,
                                           [], [], [], [], [])
         if packed is None or not same:
             try:
-                packed = pack(sc, group.kernel, copy=False)
+                packed = pack(sc, group.kernel, copy=False, comp=comp)
             except ConfigError as err:
                 raise ConfigError(f"scenario {i}: {err}") from None
         group.index.append(i)

@@ -129,15 +129,15 @@ def _composite(dtype: np.dtype, parts: dict[str, np.ndarray]) -> np.ndarray:
     return rec
 
 
-def pack_params(scenario: Scenario, kernel: ModuleType,
-                copy: bool = True) -> dict[str, np.ndarray]:
+def pack_params(scenario: Scenario, kernel: ModuleType, copy: bool = True,
+                comp: Composition | None = None) -> dict[str, np.ndarray]:
     """Block kind -> 0-d parameter record (remembered ones when ``copy`` is False: read only).
 
     The disturbance record holds the disturbance block's and each source slot's
     (``kernel.PD_DTYPE``), the sensing record the sensing block's and each sensor-error
     slot's (``kernel.PS_DTYPE``).
     """
-    comp = composition(scenario)
+    comp = comp or composition(scenario)
     payload = scenario.payload
     ctx = scenario.context
     rate = scenario.controller.needs_disturbance_rate or (
@@ -178,10 +178,10 @@ def pack_params(scenario: Scenario, kernel: ModuleType,
     return {k: v.copy() for k, v in params.items()} if copy else params
 
 
-def initial_states(scenario: Scenario,
-                   eso0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def initial_states(scenario: Scenario, eso0: np.ndarray | None = None,
+                   comp: Composition | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(z0, s0) of the scenario, with ESO initial state ``eso0`` (zero if None)."""
-    comp = composition(scenario)
+    comp = comp or composition(scenario)
     x0 = module(comp.plant).initial_state(scenario.initial.position, scenario.initial.yaw)
     actuation = module(comp.actuation)
     xa0 = (actuation.initial_state() if scenario.rotors is None else
@@ -194,19 +194,22 @@ def initial_states(scenario: Scenario,
     return np.concatenate([x0, xa0, xc0, xe0, xq0]), np.zeros(0)
 
 
-def pack(scenario: Scenario, kernel: ModuleType | None = None, copy: bool = True) -> Packed:
+def pack(scenario: Scenario, kernel: ModuleType | None = None, copy: bool = True,
+         comp: Composition | None = None) -> Packed:
     """Packed parameters and initial states of ``scenario``.
 
-    ``copy`` False shares the remembered parameter records (for callers that only read them).
+    ``copy`` False shares the remembered parameter records (for callers that only read them);
+    ``comp`` is the scenario's composition when the caller has it.
     """
-    kernel = kernel or kernel_for(composition(scenario))
-    params = pack_params(scenario, kernel, copy)
+    comp = comp or composition(scenario)
+    kernel = kernel or kernel_for(comp)
+    params = pack_params(scenario, kernel, copy, comp)
     eso0 = None
     # ESO init 'measurement' needs nothing here: the loop starts every estimator from its
     # first measurement (``start`` of the estimation block).
     if scenario.estimator is not None and scenario.estimator.starts_at_true_state:
         eso0 = _true_eso_state(scenario, kernel, params)
-    z0, s0 = initial_states(scenario, eso0)
+    z0, s0 = initial_states(scenario, eso0, comp)
     return Packed(params, z0, s0)
 
 

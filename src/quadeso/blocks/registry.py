@@ -9,6 +9,7 @@ Sources and sensor errors, which a scenario lists (:mod:`quadeso.blocks.slots`),
 
 from __future__ import annotations
 
+import functools
 import importlib
 from types import ModuleType
 
@@ -43,6 +44,7 @@ SENSOR_ERRORS: dict[str, str] = {
 """Sensor errors a scenario lists in ``sensor_errors``, by kind."""
 
 
+@functools.cache
 def module(path: str) -> ModuleType:
     """The block module at import path ``path`` (imported on first use)."""
     return importlib.import_module(path.partition(":")[0])
