@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from quadeso.blocks import plant, plant_rigid
 from quadeso.blocks.control import CONTROLLERS, se3
 from quadeso.blocks.control.se3 import GeometricSE3, TorqueModel
-from quadeso.compose import composition, pack
+from quadeso.compose import composition, pack, signal_layout
 from quadeso.disturbances import no_disturbance
 from quadeso.errors import ConfigError
 from quadeso.experiments import experiment_config
@@ -159,8 +159,8 @@ def _run_from_attitude(sc, phi, theta):
     code, steps, *_ = kernel.integrate(*packed.args(), z0, packed.s0, sc.dt, n, 1, 0,
                                       1, rec_z, rec_s, rec_sig, new_control(1), 0)
     assert code == 0 and steps == n
-    return signal_table(kernel, importlib.import_module(sc.controller.MODULE), rec_z, rec_s,
-                        rec_sig)
+    layout = signal_layout(kernel, importlib.import_module(sc.controller.MODULE))
+    return signal_table(layout, rec_z, rec_s, rec_sig)
 
 
 def test_lyapunov_function_decreases_on_the_rigid_body_from_a_tilted_start():

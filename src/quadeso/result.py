@@ -9,16 +9,17 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
-from types import ModuleType
 
 import numpy as np
 
-from quadeso.blocks import disturbance, estimation, plant, reference
 from quadeso.blocks.metrics import metric_values
 from quadeso.scenario import Scenario
-from quadeso.signal_names import SignalInfo
-from quadeso.states import AXES
+from quadeso.states import AXES, RELATIVE_DEGREE
 from quadeso.status import Status, status_message, status_of
+
+DISTURBANCE_SIGNALS = ("force_x", "force_y", "force_z", "torque_phi", "torque_theta",
+                       "torque_psi")
+"""The disturbance's force and torque on the plant, as the loop's bus records them."""
 
 __all__ = ["Metrics", "SignalTable", "SimulationResult", "Status", "status_message",
            "status_of"]
@@ -67,46 +68,14 @@ class SignalTable:
         return self.units[self._index[name]]
 
 
-def signal_layout(kernel: ModuleType, control_module: ModuleType) -> list[tuple[str, str, str,
-                                                                               int]]:
-    """(name, unit, source, column) of every recorded column; source is "z", "s" or "sig"."""
-    out: list[tuple[str, str, str, int]] = []
+Layout = list[tuple[str, str, str, int]]
+"""(name, unit, source, column) of every recorded column; source is "z", "s" or "sig".
 
-    def add(prefix: str, infos: tuple[SignalInfo, ...], source: str, start: int) -> None:
-        for i, info in enumerate(infos):
-            out.append((f"{prefix}.{info.name}", info.unit, source, start + i))
-
-    add("plant", plant.STATE, "z", 0)
-    add("actuation", kernel.A.STATE, "z", kernel.OA)
-    ctrl_source = "s" if kernel.SAMPLED else "z"
-    add("control", control_module.STATE, ctrl_source, kernel.OC)
-    add("estimation", kernel.E.STATE, ctrl_source, kernel.OE)
-    add("actuation", plant.INPUT, "sig", kernel.SIG_U)
-    add("control", tuple(SignalInfo(f"cmd_{i.name}", i.unit, f"commanded {i.description}")
-                         for i in plant.INPUT), "sig", kernel.SIG_CMD)
-    add("control", tuple(SignalInfo(f"v_{a}", u, "per-axis command v")
-                         for a, u in zip(AXES, control_module.V_UNITS, strict=True)),
-        "sig", kernel.SIG_V)
-    add("control", control_module.AUX, "sig", kernel.SIG_AUX)
-    add("estimation", tuple(SignalInfo(f"d_hat_{a}", "", "lumped-disturbance estimate")
-                            for a in AXES), "sig", kernel.SIG_DHAT)
-    add("disturbance", disturbance.OUTPUT, "sig", kernel.SIG_FORCE)
-    add("reference", reference.OUTPUT, "sig", kernel.SIG_REF)
-    add("sensing", tuple(SignalInfo(f"y_{a}", u, "measured output, as the observer reads it")
-                         for a, u in zip(AXES, ("m", "m", "m", "rad"), strict=True)),
-        "sig", kernel.SIG_Y)
-    add("actuation", tuple(SignalInfo(f"lim_{i.name}", i.unit, f"command after the limits: "
-                                      f"{i.description}") for i in plant.INPUT),
-        "sig", kernel.SIG_ULIM)
-    add("disturbance", tuple(SignalInfo(f"wind_{a}", "m/s", f"air velocity, earth {a}")
-                             for a in "xyz"), "sig", kernel.SIG_WIND)
-    return out
+Made by :func:`quadeso.compose.signal_layout` from the blocks' own metadata."""
 
 
-def signal_table(kernel: ModuleType, control_module: ModuleType, z: np.ndarray, s: np.ndarray,
-                 sig: np.ndarray) -> SignalTable:
-    """The named table of recorded z, s and signal rows."""
-    layout = signal_layout(kernel, control_module)
+def signal_table(layout: Layout, z: np.ndarray, s: np.ndarray, sig: np.ndarray) -> SignalTable:
+    """The named table of recorded z, s and signal rows, columns as ``layout`` says."""
     sources = {"z": z, "s": s, "sig": sig}
     # Consecutive columns of one source are copied as one slice.
     runs: list[list] = []
@@ -239,7 +208,7 @@ class SimulationResult:
     @property
     def disturbance(self) -> np.ndarray:
         """Force [N] and torque [N m] on the plant (n, 6)."""
-        return self.signals.columns([f"disturbance.{i.name}" for i in disturbance.OUTPUT[:6]])
+        return self.signals.columns([f"disturbance.{name}" for name in DISTURBANCE_SIGNALS])
 
     @functools.cached_property
     def d_true(self) -> np.ndarray:
@@ -275,4 +244,4 @@ class SimulationResult:
 
     def eso_output_estimates(self, axis: int) -> np.ndarray:
         """ESO estimates of the axis's output and its derivatives (n, relative degree)."""
-        return self.eso_states(axis)[:, :estimation.RELATIVE_DEGREE[axis]]
+        return self.eso_states(axis)[:, :RELATIVE_DEGREE[axis]]

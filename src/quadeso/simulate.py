@@ -10,7 +10,7 @@ from enum import StrEnum
 import numpy as np
 
 from quadeso import status as st
-from quadeso.compose import composition, pack
+from quadeso.compose import composition, pack, signal_layout
 from quadeso.errors import ConfigError, Interrupted
 from quadeso.kernel.build import kernel_for
 from quadeso.result import SimulationResult, metrics_from_quadrature, signal_table
@@ -173,9 +173,8 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
     status = status_of(code)
     t_stop = steps * scenario.dt
     t = np.arange(n_stored) * (stride * scenario.dt)
-    control = importlib.import_module(scenario.controller.MODULE)
-    table = signal_table(kernel, control, rec_z[:n_stored], rec_s[:n_stored],
-                         rec_sig[:n_stored])
+    layout = signal_layout(kernel, importlib.import_module(scenario.controller.MODULE))
+    table = signal_table(layout, rec_z[:n_stored], rec_s[:n_stored], rec_sig[:n_stored])
     q = z_end[kernel.OQ:kernel.OQ + kernel.NQ]
     return SimulationResult(
         scenario=scenario, engine=engine.value, t=t, signals=table,
@@ -297,8 +296,8 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
         t_stop = float(t[-1]) if len(t) else 0.0
     stride = scenario.record_every
     keep_rows = slice(0, len(t), stride)
-    control = importlib.import_module(scenario.controller.MODULE)
-    table = signal_table(kernel, control, z[keep_rows], np.zeros((len(t[keep_rows]), 0)),
+    layout = signal_layout(kernel, importlib.import_module(scenario.controller.MODULE))
+    table = signal_table(layout, z[keep_rows], np.zeros((len(t[keep_rows]), 0)),
                          sig[keep_rows])
     return SimulationResult(
         scenario=scenario, engine=Engine.SOLVE_IVP.value, t=t[keep_rows], signals=table,
