@@ -54,9 +54,10 @@ RESULT_BYTES = 512
 """Memory a batch keeps per scenario for its results and final states [bytes] (an upper
 bound for the shipped blocks; a loop with more state adds 16 bytes per state)."""
 
-PACKED_BYTES_LIMIT = 512 * 2**20
-"""Packed records a batch keeps for all its scenarios before running [bytes]; a larger batch
-is checked first and packed again a chunk at a time."""
+PACKED_SHARE = 4
+"""A batch keeps the packed records of all its scenarios for the run when they need at most
+1/PACKED_SHARE of :func:`memory_budget`; a larger batch is checked first and packed again a
+chunk at a time."""
 
 MAX_SCENARIOS = 2**62
 """Most scenarios a batch may hold (its indices are 64-bit integers)."""
@@ -221,11 +222,25 @@ class _Group:
 
 
 def _pack_range(batch: Batch, start: int, stop: int,
-                on_scenario: Callable[[], None] | None = None) -> list[_Group]:
-    """Scenarios start..stop-1 built, checked and packed, grouped by composition."""
+                on_scenario: Callable[[int], None] | None = None) -> list[_Group]:
+    """Scenarios start..stop-1 built, checked and packed, grouped by composition.
+
+    ``on_scenario(k)`` is told after each k scenarios are done.
+    """
     groups: dict[Composition, _Group] = {}
-    same = not batch.vary
-    packed = None
+    if not batch.vary:  # n copies of the base: built and packed once
+        sc = batch.base
+        comp = composition(sc)
+        kernel = kernel_for(comp)
+        packed = pack(sc, kernel, copy=False, comp=comp)
+        m = stop - start
+        group = _Group(kernel, list(range(start, stop)),
+                       {k: [packed.params[k]] * m for k in BLOCK_KINDS}, [packed.z0] * m,
+                       [packed.s0] * m, [sc.dt] * m, [sc.n_steps] * m,
+                       [sc.steps_per_sample] * m, [sc.measurement_delay] * m, [sc.label] * m)
+        if on_scenario is not None:
+            on_scenario(m)
+        return [group]
     for i in range(start, stop):
         sc = batch.scenario(i)
         comp = composition(sc)
@@ -234,11 +249,10 @@ def _pack_range(batch: Batch, start: int, stop: int,
             kernel = kernel_for(comp)
             group = groups[comp] = _Group(kernel, [], {k: [] for k in BLOCK_KINDS}, [], [],
                                           [], [], [], [], [])
-        if packed is None or not same:
-            try:
-                packed = pack(sc, group.kernel, copy=False, comp=comp)
-            except ConfigError as err:
-                raise ConfigError(f"scenario {i}: {err}") from None
+        try:
+            packed = pack(sc, group.kernel, copy=False, comp=comp)
+        except ConfigError as err:
+            raise ConfigError(f"scenario {i}: {err}") from None
         group.index.append(i)
         for k in BLOCK_KINDS:
             group.params[k].append(packed.params[k])
@@ -250,7 +264,7 @@ def _pack_range(batch: Batch, start: int, stop: int,
         group.delay.append(sc.measurement_delay)
         group.label.append(sc.label)
         if on_scenario is not None:
-            on_scenario()
+            on_scenario(1)
     return list(groups.values())
 
 
@@ -338,7 +352,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
     labels = np.full(n, batch.base.label, dtype=object)
     interrupted = False
     # Every scenario is built and packed before any runs.  The packed chunks are kept when
-    # they fit in PACKED_BYTES_LIMIT; else they are packed again as each chunk runs.
+    # they fit in a share of the memory budget; else they are packed again as each chunk runs.
     checking = ProgressBar(n, "checking", "scenario", option)
     kept: list[list[_Group]] = []
     keep = True
@@ -349,7 +363,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
                 kept.append(groups)
                 size = sum(sum(sum(r.nbytes for r in v) for v in g.params.values())
                            for g in groups) * max(1, len(starts))
-                keep = size <= PACKED_BYTES_LIMIT
+                keep = size <= memory_budget() // PACKED_SHARE
                 if not keep:
                     kept.clear()
     except KeyboardInterrupt:
