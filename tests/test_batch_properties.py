@@ -139,7 +139,7 @@ def test_the_property_fails_when_the_batch_breaks_a_derived_value(monkeypatch):
     def broken(batch, start, stop, on_scenario=None):
         groups = original(batch, start, stop, on_scenario)
         for g in groups:
-            g.z0 = [g.z0[0].copy() for _ in g.z0]
+            g.z0[:] = g.z0[0].copy()
         return groups
 
     monkeypatch.setattr(batch_module, "_pack_range", broken)

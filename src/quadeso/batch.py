@@ -199,25 +199,61 @@ class Batch:
             raise ConfigError(f"scenario {i}: {err}") from None
 
 
-@dataclass
 class _Group:
-    """Packed scenarios of one composition, in kernel argument order."""
+    """Packed scenarios of one composition, in kernel argument order.
 
-    kernel: Any
-    index: list[int]
-    params: dict[str, list[np.ndarray]]
-    z0: list[np.ndarray]
-    s0: list[np.ndarray]
-    dt: list[float]
-    n_steps: list[int]
-    n_sub: list[int]
-    delay: list[int]
-    label: list[str]
+    Records are written into arrays made for ``capacity`` scenarios (stacking thousands of
+    0-d records afterwards costs about as much as building them).
+    """
+
+    def __init__(self, kernel: Any, first: Any, capacity: int) -> None:
+        self.kernel = kernel
+        self.index: list[int] = []
+        self.params = {k: np.empty(capacity, dtype=first.params[k].dtype) for k in BLOCK_KINDS}
+        self.z0 = np.empty((capacity, first.z0.shape[0]))
+        self.s0 = np.empty((capacity, first.s0.shape[0]))
+        self.dt: list[float] = []
+        self.n_steps: list[int] = []
+        self.n_sub: list[int] = []
+        self.delay: list[int] = []
+        self.label: list[str] = []
+
+    def add(self, i: int, sc: Scenario, packed: Any) -> None:
+        """Scenario ``i`` with its packed records."""
+        j = len(self.index)
+        self.index.append(i)
+        for k in BLOCK_KINDS:
+            self.params[k][j] = packed.params[k]
+        self.z0[j] = packed.z0
+        self.s0[j] = packed.s0
+        self.dt.append(sc.dt)
+        self.n_steps.append(sc.n_steps)
+        self.n_sub.append(sc.steps_per_sample)
+        self.delay.append(sc.measurement_delay)
+        self.label.append(sc.label)
+
+    def fill(self, sc: Scenario, packed: Any, indices: range) -> None:
+        """The scenarios ``indices``, all equal to ``sc``."""
+        m = len(indices)
+        self.index = list(indices)
+        for k in BLOCK_KINDS:
+            self.params[k][:m] = packed.params[k]
+        self.z0[:m] = packed.z0
+        self.s0[:m] = packed.s0
+        self.dt, self.n_steps = [sc.dt] * m, [sc.n_steps] * m
+        self.n_sub, self.delay = [sc.steps_per_sample] * m, [sc.measurement_delay] * m
+        self.label = [sc.label] * m
+
+    @property
+    def nbytes(self) -> int:
+        """Memory of the packed records."""
+        return sum(v.nbytes for v in self.params.values()) + self.z0.nbytes + self.s0.nbytes
 
     def arrays(self) -> tuple:
-        """(params by kind, z0, s0, dt, n_steps, n_sub, delay) as arrays."""
-        return ({k: np.stack(v) for k, v in self.params.items()}, np.stack(self.z0),
-                np.stack(self.s0), np.array(self.dt), np.array(self.n_steps, dtype=np.int64),
+        """(params by kind, z0, s0, dt, n_steps, n_sub, delay) of the scenarios added."""
+        m = len(self.index)
+        return ({k: v[:m] for k, v in self.params.items()}, self.z0[:m], self.s0[:m],
+                np.array(self.dt), np.array(self.n_steps, dtype=np.int64),
                 np.array(self.n_sub, dtype=np.int64), np.array(self.delay, dtype=np.int64))
 
 
@@ -233,36 +269,23 @@ def _pack_range(batch: Batch, start: int, stop: int,
         comp = composition(sc)
         kernel = kernel_for(comp)
         packed = pack(sc, kernel, copy=False, comp=comp)
-        m = stop - start
-        group = _Group(kernel, list(range(start, stop)),
-                       {k: [packed.params[k]] * m for k in BLOCK_KINDS}, [packed.z0] * m,
-                       [packed.s0] * m, [sc.dt] * m, [sc.n_steps] * m,
-                       [sc.steps_per_sample] * m, [sc.measurement_delay] * m, [sc.label] * m)
+        group = _Group(kernel, packed, stop - start)
+        group.fill(sc, packed, range(start, stop))
         if on_scenario is not None:
-            on_scenario(m)
+            on_scenario(stop - start)
         return [group]
     for i in range(start, stop):
         sc = batch.scenario(i)
         comp = composition(sc)
         group = groups.get(comp)
-        if group is None:
-            kernel = kernel_for(comp)
-            group = groups[comp] = _Group(kernel, [], {k: [] for k in BLOCK_KINDS}, [], [],
-                                          [], [], [], [], [])
+        kernel = kernel_for(comp) if group is None else group.kernel
         try:
-            packed = pack(sc, group.kernel, copy=False, comp=comp)
+            packed = pack(sc, kernel, copy=False, comp=comp)
         except ConfigError as err:
             raise ConfigError(f"scenario {i}: {err}") from None
-        group.index.append(i)
-        for k in BLOCK_KINDS:
-            group.params[k].append(packed.params[k])
-        group.z0.append(packed.z0)
-        group.s0.append(packed.s0)
-        group.dt.append(sc.dt)
-        group.n_steps.append(sc.n_steps)
-        group.n_sub.append(sc.steps_per_sample)
-        group.delay.append(sc.measurement_delay)
-        group.label.append(sc.label)
+        if group is None:
+            group = groups[comp] = _Group(kernel, packed, stop - start)
+        group.add(i, sc, packed)
         if on_scenario is not None:
             on_scenario(1)
     return list(groups.values())
@@ -361,8 +384,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
             groups = _pack_range(batch, s, min(n, s + chunk), checking.advance)
             if keep:
                 kept.append(groups)
-                size = sum(sum(sum(r.nbytes for r in v) for v in g.params.values())
-                           for g in groups) * max(1, len(starts))
+                size = sum(g.nbytes for g in groups) * max(1, len(starts))
                 keep = size <= memory_budget() // PACKED_SHARE
                 if not keep:
                     kept.clear()
