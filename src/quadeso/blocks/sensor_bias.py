@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from quadeso._jit import jit_inline
-from quadeso.blocks.slots import SensorError
+from quadeso.blocks.slots import EMPTY_DTYPE, SensorError, no_work
 from quadeso.validation import check_numbers
 
 if TYPE_CHECKING:
@@ -57,7 +57,7 @@ PARAMS_DTYPE = np.dtype([
     ("position", "f8", (3,)),   # [m]
     ("attitude", "f8", (3,)),   # [rad]
 ])
-WORK_DTYPE = np.dtype([("unused", "f8")])
+WORK_DTYPE = EMPTY_DTYPE
 
 
 def pack(record: SensorBias, context: Context | None = None) -> np.ndarray:
@@ -68,9 +68,7 @@ def pack(record: SensorBias, context: Context | None = None) -> np.ndarray:
     return rec
 
 
-@jit_inline
-def init_work(p, w) -> None:
-    """Nothing to prepare."""
+init_work = no_work
 
 
 @jit_inline

@@ -5,22 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 from quadeso._jit import jit_inline
+from quadeso.blocks.slots import EMPTY_DTYPE, no_work, pack_nothing
 
 NULL = True
 """An empty slot (the loop compiles nothing for it)."""
 
-PARAMS_DTYPE = np.dtype([("unused", "f8")])
-WORK_DTYPE = np.dtype([("unused", "f8")])
-
-
-def pack(record: object = None, context: object = None) -> np.ndarray:
-    """The 0-d parameter record (nothing to pack)."""
-    return np.zeros((), dtype=PARAMS_DTYPE)
-
-
-@jit_inline
-def init_work(p, w) -> None:
-    """Nothing to prepare."""
+PARAMS_DTYPE = EMPTY_DTYPE
+WORK_DTYPE = EMPTY_DTYPE
+pack = pack_nothing
+init_work = no_work
 
 
 @jit_inline

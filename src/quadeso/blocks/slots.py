@@ -27,6 +27,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, ClassVar
 
+import numpy as np
+
+from quadeso._jit import jit_inline
+
 if TYPE_CHECKING:
     from quadeso.blocks.context import Context
 
@@ -41,6 +45,20 @@ NO_SOURCE = "quadeso.blocks.source_none"
 
 NO_SENSOR_ERROR = "quadeso.blocks.sensor_error_none"
 """The block of an empty sensor-error slot."""
+
+
+EMPTY_DTYPE = np.dtype([("unused", "f8")])
+"""Record of a block with nothing to store (numpy records need one field)."""
+
+
+def pack_nothing(record: object = None, context: object = None) -> np.ndarray:
+    """The 0-d record of EMPTY_DTYPE: a block with no parameters."""
+    return np.zeros((), dtype=EMPTY_DTYPE)
+
+
+@jit_inline
+def no_work(p, w) -> None:
+    """``init_work`` of a block with nothing to prepare."""
 
 
 class _Slotted:

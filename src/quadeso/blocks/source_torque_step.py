@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from quadeso._jit import jit_inline
-from quadeso.blocks.slots import DisturbanceSource
+from quadeso.blocks.slots import EMPTY_DTYPE, DisturbanceSource, no_work
 from quadeso.validation import check_nonnegative, check_numbers, check_positive
 
 if TYPE_CHECKING:
@@ -62,7 +62,7 @@ PARAMS_DTYPE = np.dtype([
     ("start", "f8"),          # [s]
     ("stop", "f8"),           # [s] (inf: never)
 ])
-WORK_DTYPE = np.dtype([("unused", "f8")])
+WORK_DTYPE = EMPTY_DTYPE
 
 
 def pack(record: TorqueStep, context: Context | None = None) -> np.ndarray:
@@ -74,9 +74,7 @@ def pack(record: TorqueStep, context: Context | None = None) -> np.ndarray:
     return rec
 
 
-@jit_inline
-def init_work(p, w) -> None:
-    """Nothing to prepare."""
+init_work = no_work
 
 
 @jit_inline
