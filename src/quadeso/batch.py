@@ -51,8 +51,8 @@ BATCH_THREADS = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
 """Worker threads of a batch: the cores this process may run on."""
 
 RESULT_BYTES = 512
-"""Memory a batch keeps per scenario for its results and final states [bytes] (an upper
-bound for the shipped blocks; a loop with more state adds 16 bytes per state)."""
+"""Memory a batch keeps per scenario for its results [bytes]: status, time, metrics and
+label, about 400 bytes whatever the loop's state, rounded up."""
 
 PACKED_SHARE = 4
 """A batch keeps the packed records of all its scenarios for the run when they need at most
