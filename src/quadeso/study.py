@@ -789,7 +789,9 @@ def _cluster_chunks(study: Study, todo: Sequence[int],
         raise ConfigError(f"cannot reach the Dask scheduler {show(scheduler)}: {err}") from None
     futures = []
     try:
-        shared = client.scatter(study, broadcast=True)
+        # A key of its own (not the study's hash): a resume right after an interrupted run
+        # would otherwise scatter under the key the interrupted run's cancellation releases.
+        shared = client.scatter(study, broadcast=True, hash=False)
         token = uuid.uuid4().hex
         futures = [client.submit(run_chunk, shared, k, key=f"quadeso-chunk-{k}-{token}",
                                  pure=False) for k in todo]
