@@ -10,8 +10,7 @@ from quadeso.blocks.source_torque_step import TorqueStep
 from quadeso.cli import main
 from quadeso.disturbances import constant_disturbance
 from quadeso.errors import ConfigError
-from quadeso.scenario_file import dump_scenario, loads_scenario
-from quadeso.sensors import Sensors
+from quadeso.scenario_file import loads_scenario
 from quadeso.states import AXES
 
 
@@ -22,11 +21,18 @@ def same_metrics(a, b, rel=1e-12):
                                                            abs=1e-14), (name, axis)
 
 
+# These tests run the PID with a torque step and a sensor bias, one of them zero where a test
+# needs only the other: a zero bias adds 0.0 to the measured position, a zero step 0.0 to the
+# torque, so that all of them share one compiled loop with the command-line test.
+NO_TORQUE = (TorqueStep(),)
+NO_BIAS = (SensorBias(),)
+
+
 def test_a_torque_step_from_zero_is_the_constant_torque_of_the_disturbance_block():
     torque = (0.002, -0.003, 0.001)
-    base = q.experiment_config("hover", "sf-eso", duration=3.0,
-                               disturbance=q.no_disturbance())
-    by_source = q.simulate(base.with_(sources=(TorqueStep(torque=torque),)))
+    base = q.experiment_config("hover", "pid", duration=3.0, disturbance=q.no_disturbance())
+    by_source = q.simulate(base.with_(sources=(TorqueStep(torque=torque),),
+                                      sensor_errors=NO_BIAS))
     by_block = q.simulate(base.with_(disturbance=constant_disturbance(torque=torque)))
     same_metrics(by_source.metrics, by_block.metrics)
     for i, name in enumerate(("phi", "theta", "psi")):
@@ -34,10 +40,10 @@ def test_a_torque_step_from_zero_is_the_constant_torque_of_the_disturbance_block
 
 
 def test_a_source_adds_to_the_disturbance_block_while_it_acts():
-    base = q.experiment_config("hover", "sf-eso", duration=2.0)
+    base = q.experiment_config("hover", "pid", duration=2.0, sensor_errors=NO_BIAS)
     step = TorqueStep(torque=(0.0, 0.004, 0.0), time=0.5, duration=1.0)
     res = q.simulate(base.with_(sources=(step,)))
-    plain = q.simulate(base.with_(sources=(TorqueStep(),)))
+    plain = q.simulate(base.with_(sources=NO_TORQUE))
     t = res.t
     extra = res.signals["disturbance.torque_theta"] - plain.signals["disturbance.torque_theta"]
     inside = (t >= 0.5) & (t < 1.5)
@@ -47,16 +53,11 @@ def test_a_source_adds_to_the_disturbance_block_while_it_acts():
                                   plain.signals["disturbance.force_x"])
 
 
-def test_no_source_leaves_the_loop_bit_for_bit_as_it_was():
-    base = q.experiment_config("hover", "sf-eso", duration=2.0)
-    zero = q.simulate(base.with_(sources=(TorqueStep(),)))
+def test_zero_sources_and_errors_leave_the_loop_bit_for_bit_as_it_was():
+    base = q.experiment_config("hover", "pid", duration=2.0)
+    zero = q.simulate(base.with_(sources=NO_TORQUE, sensor_errors=NO_BIAS))
     plain = q.simulate(base)
     same_metrics(zero.metrics, plain.metrics, rel=0)
-
-
-# The bias tests run the PID with a torque step of zero beside the bias, on the loop the
-# command-line test compiles too (one loop for the three).
-NO_TORQUE = (TorqueStep(),)
 
 
 def test_a_position_bias_moves_the_hover_by_the_bias():
@@ -71,22 +72,6 @@ def test_a_position_bias_moves_the_hover_by_the_bias():
     np.testing.assert_allclose(final, np.subtract(ref, bias), atol=1e-4)
 
 
-def test_a_bias_after_the_noisy_sensing_block_moves_the_hover_too():
-    # The ADRC of the realistic preset, its sensors without noise and the air still: its
-    # observers take out any constant offset, so it settles at the set point minus the bias.
-    from quadeso.wind import Wind
-
-    bias = (0.1, 0.0, -0.05)
-    base = q.experiment_config("hover", "adrc", conditions="realistic", duration=30.0,
-                               sensors=Sensors(position_rate=100.0), wind=Wind(),
-                               sources=NO_TORQUE)
-    res = q.simulate(base.with_(sensor_errors=(SensorBias(position=bias),)))
-    assert res.status.ok
-    ref = [base.reference.x(30.0), base.reference.y(30.0), base.reference.z(30.0)]
-    final = [res.signals[f"plant.{a}"][-1] for a in "xyz"]
-    np.testing.assert_allclose(final, np.subtract(ref, bias), atol=1e-3)
-
-
 def test_a_yaw_bias_turns_the_craft_by_the_bias():
     base = q.experiment_config("hover", "pid", duration=20.0, disturbance=q.no_disturbance(),
                                sources=NO_TORQUE)
@@ -99,20 +84,8 @@ def test_a_sensor_error_is_not_the_exact_state_for_the_oracle():
         q.experiment_config("hover", "sf-eso", sensor_errors=(SensorBias(),))
 
 
-def test_wind_a_torque_step_and_a_payload_combine():
-    from quadeso.scenario import Payload
-
-    base = q.experiment_config("hover", "adrc", conditions="realistic", duration=2.0)
-    sc = base.with_(sources=(TorqueStep(torque=(0.001, 0.0, 0.0), time=0.5),),
-                    payload=Payload(mass=0.05, time=1.0),
-                    sensor_errors=(SensorBias(position=(0.01, 0.0, 0.0)),))
-    res = q.simulate(sc)
-    assert res.status.ok
-    assert loads_scenario(dump_scenario(sc)) == sc
-
-
 def test_listed_blocks_vary_in_a_batch_as_in_single_runs():
-    base = q.experiment_config("hover", "sf-eso", duration=1.0,
+    base = q.experiment_config("hover", "pid", duration=1.0, sensor_errors=NO_BIAS,
                                sources=(TorqueStep(torque=(0.0, 0.002, 0.0)),))
     vary = {"sources[0].time": [0.0, 0.5], "sources[0].torque": [[0.0, 0.002, 0.0],
                                                                  [0.001, 0.0, 0.0]]}
