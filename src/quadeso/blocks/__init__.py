@@ -8,7 +8,10 @@ Every block module declares, in the same shape:
 * compiled functions with explicit inputs and outputs (see each module).
 
 A block knows nothing of any other block's layout, of the scenario format or of the loop it
-sits in; :mod:`quadeso.kernel` composes the blocks of a scenario into one compiled loop.
+sits in: its checks see a :class:`quadeso.blocks.context.Context`, never the scenario.
+:mod:`quadeso.blocks.registry` names every block by kind; :mod:`quadeso.compose` picks a
+scenario's blocks from it and :mod:`quadeso.kernel` composes them into one compiled loop.
+Disturbance sources and sensor errors come in lists (:mod:`quadeso.blocks.slots`).
 
 =============  =============================================================================
 block          interface (compiled functions)
