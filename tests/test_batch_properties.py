@@ -1,8 +1,9 @@
 """Property: a batch refuses exactly when its single scenarios refuse, else equals them.
 
 The single scenarios are built by the scenario-file path (the base written as data, the
-changed keys set in it, read back by ``scenario_from_dict``), a route that shares no code with
-the batch's change plan; both end in the records' own checks.  Random bases cover continuous
+changed keys set in it, read back by ``scenario_from_dict``), a route that shares with the
+batch's change plan only the conversion of a file value into a field's type; both end in the
+records' own checks.  Random bases cover continuous
 and sampled execution, rotors, noisy sensors and wind; random changes mix valid and invalid
 values of fields of every block.
 """
