@@ -48,7 +48,7 @@ def true_output_derivatives_at(scenario: Scenario, t: float) -> np.ndarray:
     from quadeso.blocks.plant import initial_state
 
     x0 = initial_state(scenario.initial.position, scenario.initial.yaw)
-    x_ext = extended_state(x0, scenario.initial.thrust_for(scenario.plant), 0.0)
+    x_ext = extended_state(x0, scenario.context.thrust, 0.0)
     p = scenario.plant.to_array()
     w = np.zeros((4, 4))
     w[:3] = translational_derivatives(x_ext, force_derivative(scenario, t, 0),

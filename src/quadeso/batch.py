@@ -35,7 +35,7 @@ from quadeso.errors import ConfigError, Interrupted
 from quadeso.kernel.build import Composition, kernel_for
 from quadeso.result import Metrics, metrics_from_quadrature
 from quadeso.scenario import Scenario
-from quadeso.status import Status, status_message, status_of
+from quadeso.status import Status, status_of
 from quadeso.validation import show
 from quadeso.watch import (
     ProgressBar,
@@ -179,10 +179,6 @@ class Batch:
 
     def __len__(self) -> int:
         return self._size
-
-    def changes(self, i: int) -> dict[str, Any]:
-        """The values of scenario ``i``, by key."""
-        return {key: values[i] for key, values in self.vary.items()}
 
     def scenario(self, i: int) -> Scenario:
         """Scenario ``i``: the base with its changes, built and checked as a single run.
@@ -340,8 +336,7 @@ class BatchResult:
         out = []
         undone = (self.status == "not-run") | (self.status == Status.INTERRUPTED.value)
         for i in np.flatnonzero((~self.ok) & ~undone):
-            msg = status_message(Status(self.status[i]), float(self.t_stop[i]),
-                                 float(self.dt[i]))
+            msg = Status(self.status[i]).message(float(self.t_stop[i]), float(self.dt[i]))
             out.append(f"scenario {i}: {msg}")
         return out
 

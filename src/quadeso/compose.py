@@ -174,8 +174,8 @@ def pack_params(scenario: Scenario, kernel: ModuleType, copy: bool = True,
                              scenario.controller.reference_order, scenario.dt),
         "estimation": _packed(estimation_module(scenario).pack, scenario.estimator,
                               scenario.sample_period, scenario.controller.reads_estimates,
-                              scenario.measurement_every),
-        "control": _packed(type(ctrl).pack, ctrl, scenario.plant, scenario.estimator_axes()),
+                              ctx.measurement_every),
+        "control": _packed(type(ctrl).pack, ctrl, scenario.plant, ctx.estimator_axes),
     }
     return {k: v.copy() for k, v in params.items()} if copy else params
 
@@ -187,7 +187,7 @@ def initial_states(scenario: Scenario, eso0: np.ndarray | None = None,
     x0 = module(comp.plant).initial_state(scenario.initial.position, scenario.initial.yaw)
     actuation = module(comp.actuation)
     xa0 = (actuation.initial_state() if scenario.rotors is None else
-           actuation.initial_state(scenario.rotors, scenario.initial.thrust_for(scenario.plant)))
+           actuation.initial_state(scenario.rotors, scenario.context.thrust))
     xc0 = scenario.controller.initial_state(scenario.context)
     xe0 = estimation_module(scenario).initial_state(eso0)
     xq0 = np.zeros(module(METRICS).N_STATE)
@@ -230,7 +230,7 @@ def _true_eso_state(scenario: Scenario, kernel: ModuleType,
                           f"d = y^(r) - v, which controller {scenario.label} does not define; "
                           f"use ESO init 'zero'")
     eso0 = np.zeros((estimation.N_AXES, estimation.MAX_ORDER))
-    axes = scenario.estimator_axes()
+    axes = scenario.context.estimator_axes
     w = true_output_derivatives_at(scenario, 0.0)
     for j in range(estimation.N_AXES):
         if axes[j]:

@@ -15,14 +15,13 @@ import numpy as np
 from quadeso.blocks.metrics import metric_values
 from quadeso.scenario import Scenario
 from quadeso.states import AXES, RELATIVE_DEGREE
-from quadeso.status import Status, status_message, status_of
+from quadeso.status import Status, status_of
 
 DISTURBANCE_SIGNALS = ("force_x", "force_y", "force_z", "torque_phi", "torque_theta",
                        "torque_psi")
 """The disturbance's force and torque on the plant, as the loop's bus records them."""
 
-__all__ = ["Metrics", "SignalTable", "SimulationResult", "Status", "status_message",
-           "status_of"]
+__all__ = ["Metrics", "SignalTable", "SimulationResult", "Status", "status_of"]
 
 
 @dataclass(frozen=True)

@@ -120,10 +120,6 @@ class InitialCondition:
             object.__setattr__(self, "thrust", check_nonnegative("initial thrust", self.thrust,
                                                                  unit="N"))
 
-    def thrust_for(self, plant: QuadrotorParams) -> float:
-        """zeta(0) [N] for ``plant``."""
-        return plant.hover_thrust if self.thrust is None else self.thrust
-
 
 DEFAULT_DT = 0.005
 """Default RK4 step [s]: omega_q dt = 0.35 at the paper's bandwidth; IAE converged to ~1e-7."""

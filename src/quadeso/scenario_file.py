@@ -439,14 +439,23 @@ def _build(hint: Any, value: Any, key: str, src: Source) -> Any:
 
 def _build_controller(value: Any, key: str, src: Source,
                       allows_none: bool = False) -> ControllerParams:
-    kinds = controller_kinds()
+    return _build_kinded(controller_kinds(), value, key, src, allows_none)
+
+
+def _build_kinded(kinds: dict[str, type], value: Any, key: str, src: Source,
+                  allows_none: bool = False) -> Any:
+    """The record of a table that names its class by ``kind`` among ``kinds``."""
     if not isinstance(value, dict):
         raise src.error(key, f"must be a table with {KIND_KEY} = one of {list(kinds)}"
                              f"{' or ' + repr(NONE) if allows_none else ''}, got "
                              f"{show(value)}")
     if KIND_KEY not in value:
         raise src.error(key, f"needs {KIND_KEY} = one of {list(kinds)}")
-    kind = value[KIND_KEY]
+    return _kind_record(kinds, value[KIND_KEY], value, key, src)
+
+
+def _kind_record(kinds: dict[str, type], kind: Any, value: dict, key: str, src: Source) -> Any:
+    """The record of class ``kinds[kind]`` from the other keys of ``value``."""
     if not isinstance(kind, str) or kind not in kinds:
         raise src.error(_child(key, KIND_KEY), f"must be one of {list(kinds)}, got {show(kind)}")
     rest = {k: v for k, v in value.items() if k != KIND_KEY}
@@ -461,11 +470,7 @@ def _build_estimator(value: Any, key: str, src: Source,
         raise src.error(key, f"must be a table of estimator settings ({KIND_KEY} = one of "
                              f"{list(kinds)}, default {default!r})"
                              f"{' or ' + repr(NONE) if allows_none else ''}, got {show(value)}")
-    kind = value.get(KIND_KEY, default)
-    if not isinstance(kind, str) or kind not in kinds:
-        raise src.error(_child(key, KIND_KEY), f"must be one of {list(kinds)}, got {show(kind)}")
-    rest = {k: v for k, v in value.items() if k != KIND_KEY}
-    return _build_record(kinds[kind], rest, key, src, extra=(KIND_KEY,))
+    return _kind_record(kinds, value.get(KIND_KEY, default), value, key, src)
 
 
 def _listed_registry(cls: type) -> dict[str, str]:
@@ -478,15 +483,7 @@ def _build_listed(base: type, value: Any, key: str, src: Source) -> Any:
     """A source or sensor error from its table, its class named by ``kind``."""
     from quadeso.blocks.registry import record_classes
 
-    kinds = record_classes(_listed_registry(base))
-    if not isinstance(value, dict) or KIND_KEY not in value:
-        raise src.error(key, f"must be a table with {KIND_KEY} = one of {list(kinds)}, got "
-                             f"{show(value)}")
-    kind = value[KIND_KEY]
-    if not isinstance(kind, str) or kind not in kinds:
-        raise src.error(_child(key, KIND_KEY), f"must be one of {list(kinds)}, got {show(kind)}")
-    rest = {k: v for k, v in value.items() if k != KIND_KEY}
-    return _build_record(kinds[kind], rest, key, src, extra=(KIND_KEY,))
+    return _build_kinded(record_classes(_listed_registry(base)), value, key, src)
 
 
 def _build_record(cls: type, value: Any, key: str, src: Source,

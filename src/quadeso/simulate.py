@@ -15,7 +15,7 @@ from quadeso.errors import ConfigError, Interrupted
 from quadeso.kernel.build import kernel_for
 from quadeso.result import SimulationResult, metrics_from_quadrature, signal_table
 from quadeso.scenario import Scenario
-from quadeso.status import Status, status_message, status_of
+from quadeso.status import Status, status_of
 from quadeso.validation import check_positive
 from quadeso.watch import (
     ProgressBar,
@@ -179,7 +179,7 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
     return SimulationResult(
         scenario=scenario, engine=engine.value, t=t, signals=table,
         metrics=metrics_from_quadrature(q, max_err, t_stop), status=status, t_stop=t_stop,
-        message=status_message(status, t_stop, None if status.ok else scenario.dt))
+        message=status.message(t_stop, None if status.ok else scenario.dt))
 
 
 class _Stop(Exception):
@@ -303,4 +303,4 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
         scenario=scenario, engine=Engine.SOLVE_IVP.value, t=t[keep_rows], signals=table,
         metrics=metrics_from_quadrature(z_end[kernel.OQ:kernel.OQ + kernel.NQ], max_err,
                                         t_stop if len(t) else 0.0),
-        status=status, t_stop=t_stop, message=status_message(status, t_stop, None))
+        status=status, t_stop=t_stop, message=status.message(t_stop))

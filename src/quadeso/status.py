@@ -77,7 +77,3 @@ def status_of(code: int) -> Status:
     """The :class:`Status` of a status code of the compiled loop."""
     return _BY_CODE[int(code)]
 
-
-def status_message(status: Status, t_stop: float, dt: float | None) -> str:
-    """``status.message(t_stop, dt)``."""
-    return status.message(t_stop, dt)

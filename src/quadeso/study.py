@@ -569,7 +569,7 @@ def run_chunk(study: Study, k: int, progress: Callable[[int], None] | None = Non
     ``progress(done)`` is told how many of the chunk's scenarios have finished.
     """
     from quadeso.batch import run_batch
-    from quadeso.status import Status, status_message
+    from quadeso.status import Status
 
     start, stop = study.chunk_range(k)
     batch = chunk_batch(study, k)
@@ -583,7 +583,7 @@ def run_chunk(study: Study, k: int, progress: Callable[[int], None] | None = Non
         status = Status(res.status[j])
         rows.label[j] = res.label[j]
         rows.status[j] = status.value
-        rows.message[j] = status_message(status, float(res.t_stop[j]), float(res.dt[j]))
+        rows.message[j] = status.message(float(res.t_stop[j]), float(res.dt[j]))
         rows.t_stop[j] = res.t_stop[j]
         for m in METRICS:
             rows.metrics[m][j] = getattr(res, m)[j]
