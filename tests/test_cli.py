@@ -11,7 +11,7 @@ from quadeso.export import csv_table_lines
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "quadeso.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "quadeso", *args], capture_output=True,
                           text=True, timeout=300)
 
 
@@ -107,3 +107,48 @@ def test_interpretation_table_covers_every_reading_and_the_singular_one():
     assert "singular" in rows[-1]["message"]
     text = format_interpretation_markdown(rows)
     assert text.count("\n") == len(rows) + 1
+
+
+def _options(*argv):
+    from quadeso.cli import build_parser
+
+    return build_parser().parse_args(["simulate", *argv])
+
+
+def test_observer_flags_set_the_one_observer_each_run_has():
+    from quadeso.blocks.estimation import EsoInit
+    from quadeso.blocks.estimation_ldo import LdoSettings
+    from quadeso.cli.options import scenario_of
+    from quadeso.errors import ConfigError
+
+    args = _options("--omega-q", "40", "--dt", "0.02")
+    # The bandwidth is in place before the scenario is checked: 70 rad/s at dt = 0.02 s is
+    # beyond RK4's limit, 40 rad/s is not.
+    eso = scenario_of(args, "hover", "sf-eso").estimator
+    assert eso.omega_q == 40.0
+    ldo = scenario_of(args, "hover", "sf-ldo").estimator
+    assert isinstance(ldo, LdoSettings) and ldo.omega_q == 40.0
+    # A command that runs several controllers (reproduce) applies them where they fit.
+    assert scenario_of(args, "hover", "sf", strict=False).estimator is None
+    with pytest.raises(ConfigError, match="--omega-q sets the observer, and this run of sf"):
+        scenario_of(args, "hover", "sf")
+    init = _options("--eso-init", "true")
+    assert scenario_of(init, "circle", "sf-eso").estimator.init is EsoInit.TRUE
+    with pytest.raises(ConfigError, match="--eso-init sets an option of the ESO, and sf-ldo"):
+        scenario_of(init, "hover", "sf-ldo")
+
+
+def test_reproduce_runs_the_scenarios_the_options_describe(monkeypatch, tmp_path, capsys):
+    import quadeso.reproduce
+
+    seen = {}
+    real = quadeso.reproduce.simulate
+
+    def record(scenario, engine):
+        seen[scenario.label] = scenario
+        return real(scenario.with_(duration=0.1), engine)
+
+    monkeypatch.setattr(quadeso.reproduce, "simulate", record)
+    assert main(["reproduce", "--omega-q", "40", "--no-figures", "--no-csv",
+                 "--out", str(tmp_path)]) == 0
+    assert seen["SF"].estimator is None and seen["SF-ESO"].estimator.omega_q == 40.0

@@ -181,7 +181,7 @@ def test_cli_runs_sf_ldo_with_its_bandwidth_and_refuses_eso_flags(capsys):
     assert json.loads(out.splitlines()[-1])["iae"]["x"] == api.metrics.iae["x"]
     assert main(["simulate", "--experiment", "hover", "--controller", "sf-ldo",
                  "--eso-init", "true", "--duration", "1"]) == 2
-    assert "eso_init is an option of the ESO" in capsys.readouterr().err
+    assert "--eso-init sets an option of the ESO, and sf-ldo runs an LDO" in capsys.readouterr().err
 
 
 def test_every_estimator_starts_from_the_first_measurement_in_a_batch():

@@ -123,7 +123,7 @@ def test_a_base_file_is_read_relative_to_the_study_file(tmp_path):
     ({"grid": {"estimator.omega_qq": [1.0]}}, "grid.estimator.omega_qq",
      "no such key: estimator (EsoSettings) has omega_q"),
     ({"grid": {"rotors.speed_max": [900.0]}}, "grid.rotors.speed_max",
-     "rotors is 'none' in the base"),
+     "rotors is None in the base"),
     ({"grid": {"estimator.omega_q": 3.0}}, "grid.estimator.omega_q",
      "must be a list of values"),
     ({"grid": {"estimator.omega_q": []}}, "grid.estimator.omega_q", "at least one value"),
@@ -326,7 +326,7 @@ def test_a_killed_study_command_resumes_to_the_same_dataset(sig, code, tmp_path,
                                                 "plant.mass": list(np.linspace(0.5, 0.7, 40))})
     path = write(tmp_path, text)
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "quadeso.cli", "study", str(path), "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "quadeso", "study", str(path), "--out",
                              str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:

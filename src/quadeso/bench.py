@@ -136,7 +136,7 @@ def _memory_probe(dt: float) -> dict:
 
 def _process_time() -> float:
     """Wall time of a whole ``quadeso simulate`` process (one 50 s run, cache warm)."""
-    cmd = [sys.executable, "-m", "quadeso.cli", "simulate", "--json"]
+    cmd = [sys.executable, "-m", "quadeso", "simulate", "--json"]
     subprocess.run(cmd, capture_output=True, check=True)  # make sure the cache is warm
     start = time.perf_counter()
     subprocess.run(cmd, capture_output=True, check=True)

@@ -11,6 +11,19 @@ class ConfigError(QuadesoError, ValueError):
     """A configuration, parameter or option is invalid; raised before anything runs."""
 
 
+class EstimatorChangeError(ConfigError):
+    """Changes to an estimator's fields that the run cannot take.
+
+    ``fields`` names the changed fields the run's estimator lacks; ``estimator`` is that
+    estimator's label, None when the run has no estimator.
+    """
+
+    def __init__(self, message: str, fields: tuple[str, ...], estimator: str | None) -> None:
+        super().__init__(message)
+        self.fields = fields
+        self.estimator = estimator
+
+
 class OutputError(QuadesoError, OSError):
     """An output folder or file cannot be used or written; the message names the path."""
 

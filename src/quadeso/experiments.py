@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
 from enum import StrEnum
+from typing import Any
 
 from quadeso.blocks.control import CONTROLLERS, make_controller
 from quadeso.blocks.control.dfl import Feedback
@@ -11,7 +13,7 @@ from quadeso.blocks.estimation import EsoInit, EsoSettings, MultiRate
 from quadeso.blocks.estimation_base import EstimatorSettings
 from quadeso.conditions import Conditions, conditions_settings
 from quadeso.disturbances import Disturbance, DisturbanceEntry, paper_disturbance
-from quadeso.errors import ConfigError
+from quadeso.errors import ConfigError, EstimatorChangeError
 from quadeso.references import circle_reference, hover_reference
 from quadeso.scenario import SCENARIO_FIELDS, Scenario, default_dt
 from quadeso.validation import check_enum, show
@@ -97,6 +99,7 @@ def reading_of(name: str) -> Reading:
 
 def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", *,
                       reading: str = DEFAULT_READING, conditions: Conditions | str = "ideal",
+                      estimator_changes: Mapping[str, Any] | None = None,
                       **overrides) -> Scenario:
     """Scenario of one of the paper's experiments with a registered controller.
 
@@ -108,6 +111,10 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
     :data:`quadeso.blocks.control.CONTROLLERS`), ``feedback``, ``entry``, ``eso_init``,
     ``eso_multirate`` (:class:`quadeso.blocks.estimation.MultiRate`), or fields of
     :class:`quadeso.scenario.Scenario`; they take precedence over both presets.
+    ``estimator_changes`` sets fields of whichever estimator the run has (``omega_q`` and
+    ``discretization`` of the ESO or the LDO, ``init`` of the ESO), before the scenario is
+    checked; a run without an estimator, or whose estimator lacks such a field, raises
+    :class:`quadeso.errors.EstimatorChangeError`.
     """
     try:
         experiment = Experiment(experiment)
@@ -151,6 +158,8 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
         if given:
             raise ConfigError(f"{given[0]} is an option of the ESO; {controller} runs an "
                               f"{estimator.LABEL}")
+    if estimator_changes:
+        estimator = _changed_estimator(estimator, dict(estimator_changes), ctrl.label)
     settings.setdefault("reference", hover_reference() if experiment is Experiment.HOVER
                         else circle_reference())
     disturbance = settings.pop("disturbance", None)
@@ -161,3 +170,18 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
                           f"no_disturbance()) or None for the paper's, got {show(disturbance)}")
     settings["disturbance"] = replace(disturbance, entry=entry)
     return Scenario(controller=ctrl, estimator=estimator, **settings)
+
+
+def _changed_estimator(estimator: EstimatorSettings | None, changes: dict[str, Any],
+                       label: str) -> EstimatorSettings:
+    """``estimator`` with ``changes`` to its fields, checked by its own constructor."""
+    if estimator is None:
+        raise EstimatorChangeError(f"{', '.join(changes)} set the estimator, and this run of "
+                                   f"{label} has none", tuple(changes), None)
+    names = [f.name for f in fields(estimator) if f.init]
+    unknown = [k for k in changes if k not in names]
+    if unknown:
+        raise EstimatorChangeError(f"the {estimator.LABEL} has no field "
+                                   f"{', '.join(map(repr, unknown))} (its fields: "
+                                   f"{', '.join(names)})", tuple(unknown), estimator.LABEL)
+    return replace(estimator, **changes)

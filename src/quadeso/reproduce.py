@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,7 +11,7 @@ from quadeso import __version__
 from quadeso.blocks.control.dfl import Feedback
 from quadeso.blocks.estimation import EsoInit, EsoSettings
 from quadeso.disturbances import DisturbanceEntry
-from quadeso.errors import Interrupted
+from quadeso.errors import ConfigError, Interrupted
 from quadeso.experiments import (
     PAPER_CONTROLLERS,
     PAPER_REDUCTIONS,
@@ -20,7 +20,7 @@ from quadeso.experiments import (
     experiment_config,
 )
 from quadeso.result import SimulationResult
-from quadeso.scenario import InitialCondition
+from quadeso.scenario import InitialCondition, Scenario
 from quadeso.scenario_file import scenario_to_dict
 from quadeso.simulate import Engine, simulate
 from quadeso.states import AXES
@@ -199,16 +199,26 @@ def _fmt_percent(value: float | None) -> str:
 
 
 def run_paper(engine: Engine | str = Engine.COMPILED,
-              controllers: Sequence[str] = PAPER_CONTROLLERS, **overrides) -> Reproduction:
+              controllers: Sequence[str] = PAPER_CONTROLLERS,
+              scenarios: Mapping[tuple[Experiment, str], Scenario] | None = None,
+              **overrides) -> Reproduction:
     """Run both experiments with each controller; ``overrides`` go to every scenario.
 
+    ``scenarios``, keyed by (experiment, controller), are run as given instead (the command
+    line builds them from its options); ``controllers`` and ``overrides`` are then unused.
     Ctrl-C raises :class:`quadeso.errors.Interrupted` with the Reproduction of the runs so
     far (the last one with status ``interrupted``) as its ``partial``.
     """
+    if scenarios is None:
+        scenarios = {(e, c): experiment_config(e, c, **overrides)
+                     for e, c in itertools.product(Experiment, controllers)}
+    elif overrides:
+        raise ConfigError(f"run_paper takes scenarios or overrides, not both (got "
+                          f"{', '.join(overrides)})")
     runs = {}
-    for e, c in itertools.product(Experiment, controllers):
+    for (e, c), scenario in scenarios.items():
         try:
-            runs[e, c] = simulate(experiment_config(e, c, **overrides), engine)
+            runs[e, c] = simulate(scenario, engine)
         except Interrupted as stop:
             runs[e, c] = stop.partial
             raise Interrupted(f"interrupted during {e.value}/{c}", Reproduction(runs)) from None

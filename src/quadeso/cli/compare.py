@@ -1,0 +1,114 @@
+"""``quadeso compare``: every controller on the same cases, ranked per metric."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from quadeso.blocks.control import CONTROLLERS
+from quadeso.cli.common import (
+    add_json,
+    add_out,
+    compute,
+    number,
+    prepare_out,
+    require_figures,
+    warm_core,
+)
+from quadeso.errors import ConfigError
+
+HELP = "every controller on the same cases, ranked per metric"
+
+
+def add(p: argparse.ArgumentParser) -> None:
+    """The command's options."""
+    p.add_argument("--controllers", nargs="+", choices=list(CONTROLLERS), default=None,
+                   metavar="NAME", help=f"controllers to compare (default: all: "
+                   f"{' '.join(CONTROLLERS)})")
+    p.add_argument("--cases", nargs="+", default=None, metavar="CASE",
+                   help="experiments, optionally with ':realistic', or scenario files (.toml) "
+                        "whose controller is swapped (default: hover circle hover:realistic "
+                        "circle:realistic)")
+    p.add_argument("--metric", nargs="+", default=None, metavar="NAME",
+                   help="metrics to show, the first ranks: iae ise itae rms max_abs (sums over "
+                        "x, y, z), thrust_effort torque_effort saturated_s (default: all, "
+                        "ranked by iae)")
+    p.add_argument("--omega-q", type=number("positive"), default=None, metavar="W",
+                   help="observer bandwidth [rad/s] of every controller that runs one: the "
+                        "ESO's omega_q, the LDO's lambda (default: each case's, the paper's 70)")
+    add_out(p, "write compare.md, compare.csv, compare.json and one figure per case with the "
+               "responses overlaid (default: print only)")
+    add_json(p, "the rows")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan every (case, controller), run them, print the ranking, write it with ``--out``."""
+    from quadeso.compare import (
+        BUILTIN_CASES,
+        EXTRA_METRICS,
+        RANKED_METRICS,
+        cases_of,
+        flat_rows,
+        format_ranking,
+        plan,
+        run_comparison,
+    )
+    from quadeso.export import json_safe, write_json
+    from quadeso.output import atomic_write_text
+    from quadeso.watch import ProgressBar
+
+    metrics = args.metric or list(RANKED_METRICS + EXTRA_METRICS)
+    unknown = [m for m in metrics if m not in RANKED_METRICS + EXTRA_METRICS]
+    if unknown:
+        raise ConfigError(f"unknown metric {', '.join(map(repr, unknown))}; known: "
+                          f"{', '.join(RANKED_METRICS + EXTRA_METRICS)}")
+    controllers = args.controllers or list(CONTROLLERS)
+    cases = cases_of(args.cases or BUILTIN_CASES, args.omega_q)
+    if args.out is not None:
+        require_figures("--out (it writes the overlaid responses)")
+    out = prepare_out(args.out, ["compare.md", "compare.csv", "compare.json"]
+                      + [f"{c.name.replace(':', '_')}_time.png" for c in cases])
+    # Every scenario is built and checked before the first run; with the default (every
+    # controller), one that cannot run a case is listed with its reason instead.
+    planned = plan(controllers, cases, skip_refused=not args.controllers)
+    scenarios = [p.scenario for p in planned if p.scenario is not None]
+    compute(out, lambda: warm_core(scenarios), keep_partial=False)
+    bar = ProgressBar(len(scenarios), "compare", "run")
+    results: dict[str, dict] = {}
+
+    def keep(case: str, controller: str, result) -> None:
+        if out is not None:
+            results.setdefault(case, {})[controller] = result
+
+    try:
+        rows, code, elapsed = compute(out, lambda: run_comparison(
+            planned, lambda _: bar.advance(), keep))
+    finally:
+        bar.close()
+    text = format_ranking(rows, metrics)
+    if args.json:
+        print(json.dumps(json_safe({"rows": rows}), allow_nan=False))
+    else:
+        print(text)
+        print(f"\n{len(rows)} runs in {elapsed:.1f} s")
+    if out is not None:
+        import csv
+        import io
+
+        from quadeso.plots import ZOOM_SECONDS, save, time_response
+
+        header, table = flat_rows(rows)
+        buf = io.StringIO()
+        writer = csv.writer(buf)
+        writer.writerow(header)
+        writer.writerows(table)
+        atomic_write_text(out / "compare.csv", buf.getvalue())
+        atomic_write_text(out / "compare.md", text + "\n")
+        write_json({"rows": rows}, out / "compare.json")
+        for case, by in results.items():
+            good = {r.label: r for r in by.values() if r.ok}
+            if good:
+                save(time_response(good, f"{case}: every controller that finished",
+                                   zoom=ZOOM_SECONDS), out / f"{case.replace(':', '_')}_time.png")
+        print(f"wrote compare.md, compare.csv, compare.json and the figures to {args.out}/")
+    return code
