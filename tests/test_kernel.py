@@ -174,3 +174,36 @@ def test_only_the_composition_header_of_the_loop_is_generated():
         assert all(line.startswith(("import ", "SAMPLED = ", "#")) or not line
                    for line in header.splitlines())
         assert f"import {sc.controller.MODULE} as C" in header
+
+
+def test_loops_missing_from_the_cache_compile_in_child_processes(monkeypatch):
+    import quadeso.kernel.warm as warm
+
+    scenarios = [experiment_config("hover", c, duration=0.1) for c in ("sf", "sf-eso")]
+    scenarios += [sc.with_(execution="sampled", control_rate=200.0) for sc in scenarios]
+    comps = {composition(sc) for sc in scenarios}
+    assert len(comps) == 2  # SF and SF-ESO share a loop; each execution has its own
+    loaded = []
+    monkeypatch.setattr(warm, "_load", lambda sc: loaded.append(composition(sc)))
+    assert warm.warm_loops(scenarios) == 2 and set(loaded) == comps
+    # Once the loops are in the cache, each is loaded once here and none is compiled again.
+    for sc in scenarios:
+        simulate(sc)
+    assert all(warm.is_cached(c) for c in comps)
+    monkeypatch.undo()  # children cannot see a monkeypatched _load: they run the real one
+    monkeypatch.setattr(warm, "is_cached", lambda comp: False)
+    monkeypatch.setenv(warm.WORKERS_ENV, "2")
+    ready = []
+    assert warm.warm_loops(scenarios, ready.append) == 2
+    assert ready[-1] == 2 and sorted(set(ready)) == [1, 2]
+
+
+def test_the_number_of_compiling_processes_is_checked(monkeypatch):
+    import quadeso.kernel.warm as warm
+    from quadeso.errors import ConfigError
+
+    monkeypatch.setenv(warm.WORKERS_ENV, "0")
+    with pytest.raises(ConfigError, match="QUADESO_COMPILE_WORKERS must be a whole number"):
+        warm.compile_workers()
+    monkeypatch.setenv(warm.WORKERS_ENV, "3")
+    assert warm.compile_workers() == 3

@@ -167,7 +167,9 @@ class Batch:
         check_size(size)
         object.__setattr__(self, "_size", size)
         object.__setattr__(self, "_plan", plan)
-        object.__setattr__(self, "_columns", tuple(self.vary.values()))
+        # Arrays as lists: Python numbers, which the records take without conversion.
+        object.__setattr__(self, "_columns", tuple(
+            v.tolist() if isinstance(v, np.ndarray) else v for v in self.vary.values()))
 
     @classmethod
     def replicate(cls, base: Scenario, n: int) -> Batch:

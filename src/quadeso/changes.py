@@ -135,7 +135,7 @@ def _leaf_hint(parent: Any, part: Part) -> Any:
 class _Node:
     """A record (or tuple) on the way to changed leaves, with its children by step."""
 
-    __slots__ = ("children", "fast", "hint", "key", "leaf", "slot")
+    __slots__ = ("children", "fast", "hint", "key", "leaf", "order", "slot")
 
     def __init__(self, key: str) -> None:
         self.key = key
@@ -144,6 +144,7 @@ class _Node:
         self.slot = -1
         self.hint: Any = None
         self.fast = False
+        self.order: tuple[tuple[Part, _Node], ...] = ()
 
 
 def _culprit(node: _Node, message: str) -> str:
@@ -158,6 +159,21 @@ def _culprit(node: _Node, message: str) -> str:
     if len(node.children) == 1:
         return next(iter(node.children.values())).key
     return node.key
+
+
+def _order(node: _Node, obj: Any) -> None:
+    """Give ``node`` and the nodes below it their children in field (or index) order."""
+    if node.leaf:
+        return
+    if isinstance(obj, tuple):
+        node.order = tuple((i, node.children[i]) for i in sorted(node.children))
+        items = [obj[i] for i in sorted(node.children)]
+    else:
+        names = [n for n in _init_fields(type(obj)) if n in node.children]
+        node.order = tuple((n, node.children[n]) for n in names)
+        items = [getattr(obj, n) for n in names]
+    for (_, child), item in zip(node.order, items, strict=True):
+        _order(child, item)
 
 
 class ChangePlan:
@@ -193,6 +209,7 @@ class ChangePlan:
             node.leaf = True
             node.slot = slot
             node.fast = node.hint in _PLAIN_HINTS
+        _order(self.root, base)
         self._src = Source("<changes>")
 
     def apply(self, values: Sequence[Any]) -> Scenario:
@@ -204,15 +221,13 @@ class ChangePlan:
     def _rebuild(self, obj: Any, node: _Node, values: Sequence[Any]) -> Any:
         if isinstance(obj, tuple):
             items = list(obj)
-            for idx in sorted(node.children):
-                items[idx] = self._child(items[idx], node.children[idx], values)
+            for idx, child in node.order:
+                items[idx] = self._child(items[idx], child, values)
             return tuple(items)
         cls = type(obj)
         kwargs = {name: getattr(obj, name) for name in _init_fields(cls)}
-        for name in kwargs:  # in the record's field order, as a scenario file is read
-            child = node.children.get(name)
-            if child is not None:
-                kwargs[name] = self._child(kwargs[name], child, values)
+        for name, child in node.order:  # in the record's field order, as a file is read
+            kwargs[name] = self._child(kwargs[name], child, values)
         try:
             return cls(**kwargs)
         except ConfigError as err:

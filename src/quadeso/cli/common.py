@@ -109,20 +109,19 @@ def compute(out, work, keep_partial: bool = True):
 def warm_core(scenarios) -> None:
     """Load the compiled loops the scenarios need, saying so on stderr if that takes long.
 
-    A first, cold compile of a loop takes a while; later processes load it from numba's cache.
+    A first, cold compile of a loop takes a while (several loops compile at once, one per
+    core: :func:`quadeso.kernel.warm.warm_loops`); later processes load them from the cache.
     """
     from quadeso.compose import composition
-    from quadeso.simulate import simulate
+    from quadeso.kernel.warm import warm_loops
     from quadeso.watch import ProgressBar
 
-    firsts: dict = {}
-    for sc in scenarios:  # one short run per distinct loop compiles (or loads) it
-        firsts.setdefault(composition(sc), sc)
+    n = len({composition(sc) for sc in scenarios})
     notice = threading.Timer(COMPILE_NOTICE_AFTER_S, lambda: print(
         "quadeso: compiling the closed loop (first use of this controller and execution after "
         "installing; then cached)...", file=sys.stderr, flush=True))
     # On a terminal a bar shows the loops done and the time elapsed while numba compiles.
-    bar = ProgressBar(len(firsts), "compiling the closed loop", "loop")
+    bar = ProgressBar(n, "compiling the closed loop", "loop")
     done = threading.Event()
 
     def tick() -> None:
@@ -133,10 +132,7 @@ def warm_core(scenarios) -> None:
     notice.start()
     ticker.start()
     try:
-        for i, sc in enumerate(firsts.values()):
-            short = sc.with_(duration=sc.dt * sc.steps_per_sample, record_every=1)
-            simulate(short)
-            bar.update_to(i + 1)
+        warm_loops(scenarios, bar.update_to)
     finally:
         notice.cancel()
         done.set()
