@@ -151,6 +151,21 @@ def print_metrics(result, header: str) -> None:
                                      else f"{'-':>12s}" for a in values))
 
 
+def run_one(scenario, engine: str, budget: float, out, title: str):
+    """(result, exit code, seconds) of one checked scenario, its metrics printed under ``title``.
+
+    The loop is compiled (or loaded) first, so that the time printed is the run's.
+    """
+    from quadeso.simulate import simulate
+
+    compute(out, lambda: warm_core([scenario]), keep_partial=False)
+    result, code, elapsed = compute(out, lambda: simulate(scenario, engine,
+                                                          memory_budget=budget))
+    print_metrics(result, f"{title} / {result.label} / {scenario.execution.value}: "
+                          f"{result.message} ({elapsed:.3f} s, {engine})")
+    return result, code, elapsed
+
+
 def finish_run(command: str, result, code: int, elapsed: float, as_json: bool) -> int:
     """The JSON line (with ``--json``) and the exit code of a single run."""
     if as_json:

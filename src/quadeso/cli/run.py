@@ -8,11 +8,9 @@ from pathlib import Path
 from quadeso.cli.common import (
     add_json,
     add_out,
-    compute,
     finish_run,
     prepare_out,
-    print_metrics,
-    warm_core,
+    run_one,
 )
 from quadeso.cli.simulate import add_memory_budget
 from quadeso.simulate import Engine
@@ -38,18 +36,14 @@ def run(args: argparse.Namespace) -> int:
     """Run the file's scenario, print its metrics, write its result."""
     from quadeso.export import result_json, write_json, write_timeseries_csv
     from quadeso.scenario_file import embedded_scenario
-    from quadeso.simulate import check_run, simulate
+    from quadeso.simulate import check_run
 
     scenario = embedded_scenario(args.file)
     budget = args.memory_budget * 2**30
     check_run(scenario, args.engine, budget)
     stem = args.file.stem
     out = prepare_out(args.out, [f"{stem}.json"] + ([f"{stem}.csv"] if scenario.record else []))
-    compute(out, lambda: warm_core([scenario]), keep_partial=False)
-    result, code, elapsed = compute(out, lambda: simulate(scenario, args.engine,
-                                                          memory_budget=budget))
-    print_metrics(result, f"{args.file.name} / {result.label} / {scenario.execution.value}: "
-                          f"{result.message} ({elapsed:.3f} s, {args.engine})")
+    result, code, elapsed = run_one(scenario, args.engine, budget, out, args.file.name)
     if out is not None:
         paths = [write_json(result_json(result, elapsed), out / f"{stem}.json")]
         if scenario.record:

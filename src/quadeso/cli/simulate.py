@@ -8,13 +8,11 @@ from quadeso.blocks.control import CONTROLLERS
 from quadeso.cli.common import (
     add_json,
     add_out,
-    compute,
     finish_run,
     number,
     prepare_out,
-    print_metrics,
     require_figures,
-    warm_core,
+    run_one,
 )
 from quadeso.cli.options import add_scenario_options, scenario_of
 from quadeso.disturbances import DISTURBANCE_PRESETS
@@ -55,7 +53,7 @@ def add_memory_budget(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the scenario the options describe, print its metrics, write its series."""
-    from quadeso.simulate import check_run, simulate
+    from quadeso.simulate import check_run
 
     extra: dict = {}
     if args.disturbance is not None:
@@ -75,11 +73,7 @@ def run(args: argparse.Namespace) -> int:
         require_figures("--out (it writes figures with the time series)")
     out = prepare_out(args.out, [f"{stem}.csv", f"{stem}_time.png", f"{stem}_eso.png",
                                  f"{stem}_conditions.png"])
-    compute(out, lambda: warm_core([scenario]), keep_partial=False)
-    result, code, elapsed = compute(out, lambda: simulate(scenario, args.engine,
-                                                          memory_budget=budget))
-    print_metrics(result, f"{args.experiment} / {result.label} / {scenario.execution.value}: "
-                          f"{result.message} ({elapsed:.3f} s, {args.engine})")
+    result, code, elapsed = run_one(scenario, args.engine, budget, out, args.experiment)
     if out is not None:
         from quadeso.export import write_timeseries_csv
         from quadeso.plots import single_run_figures
