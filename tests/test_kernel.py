@@ -207,3 +207,29 @@ def test_the_number_of_compiling_processes_is_checked(monkeypatch):
         warm.compile_workers()
     monkeypatch.setenv(warm.WORKERS_ENV, "3")
     assert warm.compile_workers() == 3
+
+
+def test_a_second_process_waits_for_the_loop_another_is_compiling(tmp_path):
+    import subprocess
+
+    from quadeso.kernel.build import compile_lock
+
+    kernel = kernel_for(composition(experiment_config("hover", "sf-eso", duration=0.1)))
+    log = tmp_path / "order.txt"
+    child = subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent(f"""
+            import time
+            from quadeso.compose import composition
+            from quadeso.experiments import experiment_config
+            from quadeso.kernel.build import compile_lock, kernel_for
+            kernel = kernel_for(composition(experiment_config("hover", "sf-eso", duration=0.1)))
+            with compile_lock(kernel):
+                print("held", flush=True)
+                time.sleep(0.5)
+                open({str(log)!r}, "a").write("child\\n")
+            """)], stdout=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == "held"
+    with compile_lock(kernel):
+        log.open("a").write("parent\n")
+    assert child.wait(timeout=60) == 0
+    assert log.read_text() == "child\nparent\n"

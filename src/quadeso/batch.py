@@ -32,7 +32,7 @@ from quadeso.blocks.metrics import metric_values
 from quadeso.changes import ChangePlan
 from quadeso.compose import BLOCK_KINDS, composition, pack
 from quadeso.errors import ConfigError, Interrupted
-from quadeso.kernel.build import Composition, kernel_for
+from quadeso.kernel.build import Composition, compile_lock, kernel_for
 from quadeso.result import Metrics, metrics_from_quadrature
 from quadeso.scenario import Scenario
 from quadeso.status import Status, status_of
@@ -467,7 +467,8 @@ def _run_group(g: _Group, idx: np.ndarray, status: np.ndarray, steps: np.ndarray
 
     if not getattr(kernel.integrate, "signatures", True):
         # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.
-        run_one(0, 0, new_control(m))
+        with compile_lock(kernel):
+            run_one(0, 0, new_control(m))
     following = iter(range(m))
     lock = threading.Lock()
     errors: list[BaseException] = []

@@ -12,7 +12,7 @@ import numpy as np
 from quadeso import status as st
 from quadeso.compose import composition, pack, signal_layout
 from quadeso.errors import ConfigError, Interrupted
-from quadeso.kernel.build import kernel_for
+from quadeso.kernel.build import compile_lock, kernel_for
 from quadeso.result import SimulationResult, metrics_from_quadrature, signal_table
 from quadeso.scenario import Scenario
 from quadeso.status import Status, status_of
@@ -166,7 +166,9 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
     fixed = (scenario.steps_per_sample, scenario.measurement_delay, stride)
     if engine is Engine.REFERENCE or not getattr(kernel.integrate, "signatures", True):
         # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.
-        run(*args, 0, *fixed[:2], 0, rec_z[:0], rec_s[:0], rec_sig[:0], new_control(1), *tail[1:])
+        with compile_lock(kernel):
+            run(*args, 0, *fixed[:2], 0, rec_z[:0], rec_s[:0], rec_sig[:0], new_control(1),
+                *tail[1:])
     (code, steps, n_stored, z_end, _, max_err), _ = run_watched(
         lambda: run(*args, scenario.n_steps, *fixed, rec_z, rec_s, rec_sig, *tail), control,
         lambda: bar.update_to(control[1] * scenario.dt))
@@ -192,8 +194,9 @@ def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float, 
                   control: np.ndarray, bar: ProgressBar) -> SimulationResult:
     args = packed.args()
     # Compile (or load from the cache) here, where Ctrl-C is received.
-    kernel.evaluate(0.0, packed.z0, np.zeros(0), *args, kernel.scratch(*args[1:]),
-                    np.zeros(kernel.N_SIG))
+    with compile_lock(kernel):
+        kernel.evaluate(0.0, packed.z0, np.zeros(0), *args, kernel.scratch(*args[1:]),
+                        np.zeros(kernel.N_SIG))
     reached = [0.0]
 
     def work() -> SimulationResult:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import importlib.util
@@ -10,6 +11,7 @@ import re
 import sys
 import tempfile
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -175,3 +177,29 @@ def kernel_for(comp: Composition) -> ModuleType:
         spec.loader.exec_module(module)
         _LOADED[comp] = module
         return module
+
+
+@contextlib.contextmanager
+def compile_lock(kernel: ModuleType) -> Iterator[None]:
+    """Hold the loop's lock file while this process compiles (or loads) it.
+
+    Another process that wants the same loop at the same time (a second test worker, a
+    second command) waits, then loads it from numba's cache instead of compiling it again.
+    Where no lock file can be made (a read-only cache, no ``fcntl``), nothing is held.
+    """
+    try:
+        import fcntl
+    except ImportError:  # not on a POSIX system
+        yield
+        return
+    try:
+        fh = open(Path(kernel.__file__).with_suffix(".lock"), "a")
+    except OSError:
+        yield
+        return
+    with fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
