@@ -7,6 +7,7 @@ import sys
 import pytest
 
 from quadeso.cli import main
+from quadeso.errors import ConfigError
 from quadeso.export import csv_table_lines
 
 
@@ -119,7 +120,6 @@ def test_observer_flags_set_the_one_observer_each_run_has():
     from quadeso.blocks.estimation import EsoInit
     from quadeso.blocks.estimation_ldo import LdoSettings
     from quadeso.cli.options import scenario_of
-    from quadeso.errors import ConfigError
 
     args = _options("--omega-q", "40", "--dt", "0.02")
     # The bandwidth is in place before the scenario is checked: 70 rad/s at dt = 0.02 s is
@@ -152,3 +152,19 @@ def test_reproduce_runs_the_scenarios_the_options_describe(monkeypatch, tmp_path
     assert main(["reproduce", "--omega-q", "40", "--no-figures", "--no-csv",
                  "--out", str(tmp_path)]) == 0
     assert seen["SF"].estimator is None and seen["SF-ESO"].estimator.omega_q == 40.0
+
+
+def test_estimator_changes_name_what_the_run_cannot_take():
+    from quadeso.errors import EstimatorChangeError
+    from quadeso.experiments import experiment_config
+
+    sc = experiment_config("hover", "sf-eso", estimator_changes={"omega_q": 30.0})
+    assert sc.estimator.omega_q == 30.0
+    with pytest.raises(EstimatorChangeError, match="this run of PID has none") as none:
+        experiment_config("hover", "pid", estimator_changes={"omega_q": 30.0})
+    assert none.value.fields == ("omega_q",) and none.value.estimator is None
+    with pytest.raises(EstimatorChangeError, match="the LDO has no field 'init'") as lacks:
+        experiment_config("hover", "sf-ldo", estimator_changes={"init": "true"})
+    assert lacks.value.fields == ("init",) and lacks.value.estimator == "LDO"
+    with pytest.raises(ConfigError, match="omega_q"):  # the record's own check
+        experiment_config("hover", "sf-eso", estimator_changes={"omega_q": -1.0})

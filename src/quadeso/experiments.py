@@ -176,8 +176,9 @@ def _changed_estimator(estimator: EstimatorSettings | None, changes: dict[str, A
                        label: str) -> EstimatorSettings:
     """``estimator`` with ``changes`` to its fields, checked by its own constructor."""
     if estimator is None:
-        raise EstimatorChangeError(f"{', '.join(changes)} set the estimator, and this run of "
-                                   f"{label} has none", tuple(changes), None)
+        verb = "sets" if len(changes) == 1 else "set"
+        raise EstimatorChangeError(f"{', '.join(changes)} {verb} the estimator, and this run "
+                                   f"of {label} has none", tuple(changes), None)
     names = [f.name for f in fields(estimator) if f.init]
     unknown = [k for k in changes if k not in names]
     if unknown:
