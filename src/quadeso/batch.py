@@ -167,9 +167,7 @@ class Batch:
         check_size(size)
         object.__setattr__(self, "_size", size)
         object.__setattr__(self, "_plan", plan)
-        # Arrays as lists: Python numbers, which the records take without conversion.
-        object.__setattr__(self, "_columns", tuple(
-            v.tolist() if isinstance(v, np.ndarray) else v for v in self.vary.values()))
+        object.__setattr__(self, "_columns", tuple(self.vary.values()))
 
     @classmethod
     def replicate(cls, base: Scenario, n: int) -> Batch:
