@@ -8,7 +8,6 @@ time; the failure rate counts the others.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -81,11 +80,11 @@ class Dataset:
 
 def load_dataset(folder: str | Path, complete: bool = True) -> Dataset:
     """The dataset of a study folder (see :func:`quadeso.study.read_study`)."""
-    from quadeso.study import MANIFEST, read_study
+    from quadeso.study import read_manifest, read_study
 
     folder = Path(folder)
+    manifest = read_manifest(folder)
     table = read_study(folder, complete=complete)
-    manifest = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
     return Dataset(table.to_pydict(), tuple(manifest["keys"]), manifest, folder)
 
 

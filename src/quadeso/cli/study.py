@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from quadeso.cli.common import compute
+from quadeso.cli.common import compute, number
 
 HELP = "run a study file (sweeps, random draws, seeds) into a Parquet dataset"
 
@@ -27,20 +27,33 @@ def add(p: argparse.ArgumentParser) -> None:
                    help="run the chunks on the workers of this Dask distributed scheduler "
                         "(tcp://HOST:PORT; needs the 'cluster' extra); the chunks are written "
                         "here as they finish (default: run here on all cores)")
+    p.add_argument("--connect-timeout", type=number("positive"), default=None,
+                   metavar="SECONDS",
+                   help="how long the scheduler has to answer (default: "
+                        "quadeso.study.CONNECT_TIMEOUT, 5 s)")
+    p.add_argument("--rerun-bad", action="store_true",
+                   help="with --resume, move chunk files that fail verification (damaged, of "
+                        "another study) into DIR/_set_aside/ and run their chunks again "
+                        "(default: refuse, naming the file)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the study's missing chunks and say what the folder holds."""
     from dataclasses import replace
 
+    from quadeso.errors import ConfigError
     from quadeso.study import default_folder, load_study, run_study
 
     study = load_study(args.file)
     if args.chunk is not None:
         study = replace(study, chunk=args.chunk)
     folder = args.out if args.out is not None else default_folder(args.file)
-    done, code, elapsed = compute(None, lambda: run_study(study, folder, resume=args.resume,
-                                                          scheduler=args.scheduler))
+    if args.rerun_bad and not args.resume:
+        raise ConfigError("--rerun-bad sets aside bad chunks of a resumed study; add --resume")
+    done, code, elapsed = compute(None, lambda: run_study(
+        study, folder, resume=args.resume, scheduler=args.scheduler,
+        **({} if args.connect_timeout is None else {"connect_timeout": args.connect_timeout}),
+        bad_chunks="rerun" if args.rerun_bad else "refuse"))
     print(f"{done.scenarios} of {len(study)} scenarios in {len(done.written) + len(done.kept)} "
           f"of {done.n_chunks} chunks ({len(done.written)} run in {elapsed:.1f} s, "
           f"{len(done.kept)} kept); {done.failures} did not reach their final time; dataset "

@@ -48,7 +48,10 @@ from quadeso.study.dataset import (
     METADATA_KEY,
     METRICS,
     PART,
+    BadChunk,
     chunk_path,
+    identity,
+    read_manifest,
     read_study,
     row_scenario,
     study_metadata,
@@ -63,9 +66,19 @@ from quadeso.study.plan import (
     study_from_spec,
     study_from_text,
 )
-from quadeso.study.run import StudyRun, check_chunk, chunk_batch, run_chunk, run_study
+from quadeso.study.run import (
+    CONNECT_TIMEOUT,
+    BadChunks,
+    StudyRun,
+    check_chunk,
+    chunk_batch,
+    run_chunk,
+    run_study,
+)
 
-__all__ = ["DEFAULT_CHUNK", "MANIFEST", "MAX_SCENARIOS", "METADATA_KEY", "METRICS", "PART",
-           "Axis", "Study", "StudyRun", "check_chunk", "chunk_batch", "chunk_path",
-           "default_folder", "load_study", "read_study", "row_scenario", "run_chunk",
-           "run_study", "study_from_spec", "study_from_text", "study_metadata"]
+__all__ = ["CONNECT_TIMEOUT", "DEFAULT_CHUNK", "MANIFEST", "MAX_SCENARIOS", "METADATA_KEY",
+           "METRICS", "PART",
+           "Axis", "BadChunk", "BadChunks", "Study", "StudyRun", "check_chunk", "chunk_batch",
+           "chunk_path", "default_folder", "identity", "load_study", "read_manifest",
+           "read_study", "row_scenario", "run_chunk", "run_study", "study_from_spec",
+           "study_from_text", "study_metadata"]

@@ -27,13 +27,17 @@ from quadeso.scenario_file import (
     scenario_from_dict,
     scenario_to_dict,
 )
-from quadeso.validation import MAX_INT, show
+from quadeso.validation import MAX_INT, check_int, show
 
 DEFAULT_CHUNK = 1024
 """Scenarios per chunk when the study file gives none."""
 
-MAX_SCENARIOS = 10**9
-"""Most scenarios one study may hold."""
+MAX_SCENARIOS = 10**8
+"""Most scenarios one study may hold.
+
+Every scenario is built and checked before any runs (about 0.1 ms each), and a random
+axis holds its draws in memory (8 bytes per value): 10^8 scenarios are hours of checking and
+far longer of running, so a larger study is refused at once, to be split into several."""
 
 DISTRIBUTIONS = {
     "uniform": ("low", "high"),
@@ -57,8 +61,9 @@ class Axis:
         ``grid``, ``zip``, ``random`` or ``seeds``.
     keys : tuple of str
         Dotted scenario keys.
-    values : tuple of tuple
-        ``values[j]`` are the values of ``keys[j]``, one per point of the axis.
+    values : tuple of sequences
+        ``values[j]`` are the values of ``keys[j]``, one per point of the axis (a ``range``
+        for a number of seeds, float arrays for random draws).
     """
 
     kind: str
@@ -70,6 +75,27 @@ class Axis:
 
     def __len__(self) -> int:
         return len(self.values[0])
+
+    def value(self, j: int, p: int) -> Any:
+        """Value ``p`` of key ``keys[j]`` as a TOML value (a Python number, not numpy's)."""
+        v = self.values[j][p]
+        return v.item() if isinstance(v, np.generic) else v
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Axis):
+            return NotImplemented
+        return (self.kind, self.keys, self.definition) == \
+            (other.kind, other.keys, other.definition) and len(self.values) == \
+            len(other.values) and all(_same_values(a, b) for a, b in
+                                      zip(self.values, other.values, strict=True))
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def _same_values(a: Sequence[Any], b: Sequence[Any]) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+    return tuple(a) == tuple(b)
 
 
 @dataclass(frozen=True)
@@ -98,9 +124,7 @@ class Study:
         if not isinstance(self.base, Scenario):
             raise ConfigError(f"a study's base must be a quadeso Scenario, got "
                               f"{type(self.base).__name__}")
-        if isinstance(self.chunk, bool) or not isinstance(self.chunk, int) or self.chunk < 1:
-            raise ConfigError(f"{self.name}: chunk must be a whole number >= 1, got "
-                              f"{show(self.chunk)}")
+        object.__setattr__(self, "chunk", check_int(f"{self.name}: chunk", self.chunk, 1))
         keys = [k for axis in self.axes for k in axis.keys]
         for i, k in enumerate(keys):
             for other in keys[:i]:
@@ -117,9 +141,7 @@ class Study:
                     check_key(self.base, k)
                 except ConfigError as err:
                     raise self._source(axis, k).error(k, _without_key(str(err), k)) from None
-        if len(self) > MAX_SCENARIOS:
-            raise ConfigError(f"{self.name}: the study has {len(self):.3g} scenarios, more than "
-                              f"{MAX_SCENARIOS:.0e}")
+        check_size(self.name, [(len(a), f"{a.kind} {', '.join(a.keys)}") for a in self.axes])
 
     def _source(self, axis: Axis, key: str) -> Source:
         return Source(self.name, self.lines, prefix=_axis_prefix(axis, key, self.lines))
@@ -147,12 +169,16 @@ class Study:
         return k * self.chunk, min(len(self), (k + 1) * self.chunk)
 
     def point(self, i: int) -> dict[str, Any]:
-        """Varied values of scenario ``i`` (TOML values, by key)."""
+        """Varied values of scenario ``i`` (TOML values, by key), 0 <= i < len(study)."""
+        i = check_int(f"{self.name}: scenario index", i, 0)
+        if i >= len(self):
+            raise ConfigError(f"{self.name}: no scenario {i}; the study has scenarios 0 to "
+                              f"{len(self) - 1}")
         index = []
         for n in reversed(self.shape):  # the last axis varies fastest
             i, p = divmod(i, n)
             index.append(p)
-        return {k: axis.values[j][p] for axis, p in zip(self.axes, reversed(index), strict=True)
+        return {k: axis.value(j, p) for axis, p in zip(self.axes, reversed(index), strict=True)
                 for j, k in enumerate(axis.keys)}
 
     def scenario(self, i: int) -> Scenario:
@@ -229,6 +255,24 @@ def _without_key(message: str, key: str) -> str:
     return message
 
 
+def check_size(name: str, sizes: Sequence[tuple[int, str]]) -> int:
+    """The number of scenarios of axes of the given ``(length, what)`` sizes.
+
+    ConfigError when it exceeds :data:`MAX_SCENARIOS`, saying what each axis contributes
+    and what fits.
+    """
+    n = math.prod(size for size, _ in sizes)
+    if n > MAX_SCENARIOS:
+        parts_text = " x ".join(f"{size:,} ({what})" for size, what in sizes)
+        size, largest = max(sizes)
+        parts = -(-n // MAX_SCENARIOS)
+        hint = f"{largest} in {parts} parts" if parts <= size else "fewer axes"
+        raise ConfigError(f"{name}: the study has {n:,} scenarios ({parts_text}); a study holds "
+                          f"at most {MAX_SCENARIOS:,}: vary fewer values, or split it into "
+                          f"{parts} or more studies (for example {hint})")
+    return n
+
+
 # ---------------------------------------------------------------------------------------------
 # Reading a study file
 
@@ -284,10 +328,16 @@ def study_from_text(text: str, name: str = "<study>", folder: Path | None = None
             raise src.error(f"zip[{j}]", f"keys varied together need as many values each; "
                                          f"got {sizes}")
         axes.append(Axis("zip", tuple(k for k, _ in pairs), values))
+    sizes = [(len(a), f"{a.kind} {', '.join(a.keys)}") for a in axes]
+    if "random" in data:
+        sizes.append((_draws(data["random"], src), "random draws"))
+    if "seeds" in head:
+        sizes.append((_seed_count(head["seeds"], src), "seeds"))
+    check_size(name, sizes)  # before any draw or seed is made
     if "random" in data:
         axes.append(_random_axis(data["random"], src))
     if "seeds" in head:
-        axes.append(Axis("seeds", ("seed",), (_seeds(head["seeds"], src),)))
+        axes.append(_seeds(head["seeds"], src))
     if not axes:
         raise src.error("", "varies nothing: give [grid], [[zip]], [random] or study.seeds")
     return Study(base, tuple(axes), chunk, name, lines)
@@ -346,31 +396,47 @@ def _values(values: list, key: str, src: Source) -> tuple[Any, ...]:
     return tuple(values)
 
 
-def _seeds(value: Any, src: Source) -> tuple[int, ...]:
+def _seed_count(value: Any, src: Source) -> int:
+    """How many seeds ``study.seeds`` gives (a number of seeds or a list of them)."""
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
             raise src.error("study.seeds", f"must be >= 1 (the number of seeds), got {value}")
-        return tuple(range(value))
+        return value
     if isinstance(value, list) and value and all(
             isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= MAX_INT
             for v in value):
-        return tuple(value)
+        return len(value)
     raise src.error("study.seeds", f"must be a number of seeds or a list of seeds (whole "
                                    f"numbers >= 0), got {show(value)}")
 
 
-def _random_axis(table: Any, src: Source) -> Axis:
+def _seeds(value: Any, src: Source) -> Axis:
+    """The seeds axis: seeds 0..n-1 for a number n (kept as a range), else the list."""
+    _seed_count(value, src)
+    if isinstance(value, int):
+        return Axis("seeds", ("seed",), (range(value),), {"count": value})
+    return Axis("seeds", ("seed",), (tuple(value),))
+
+
+def _draws(table: Any, src: Source) -> int:
+    """The number of draws of a ``[random]`` table."""
     if not isinstance(table, dict):
         raise src.error("random", f"must be a table ({', '.join(_RANDOM_KEYS)})")
+    draws = table.get("draws")
+    if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
+        raise src.error("random.draws" if "draws" in table else "random",
+                        f"needs draws = a whole number >= 1, got {show(draws)}")
+    return draws
+
+
+def _random_axis(table: Any, src: Source) -> Axis:
+    draws = _draws(table, src)
     for k in table:
         if k not in _RANDOM_KEYS:
             raise src.error(f"random.{k}", f"unknown key; [random] has "
                                            f"{', '.join(_RANDOM_KEYS)} (keys to draw go in "
                                            f"[random.vary])")
-    draws, seed = table.get("draws"), table.get("seed", 0)
-    if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
-        raise src.error("random.draws" if "draws" in table else "random",
-                        f"needs draws = a whole number >= 1, got {show(draws)}")
+    seed = table.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_INT:
         raise src.error("random.seed", f"must be a whole number >= 0, got {show(seed)}")
     vary = table.get("vary", {})
@@ -383,8 +449,9 @@ def _random_axis(table: Any, src: Source) -> Axis:
     rng = np.random.default_rng(seed)
     values = []
     for key, spec in pairs:
-        values.append(tuple(float(v) for v in _draw(rng, spec, draws, f"random.vary.{key}",
-                                                      src)))
+        drawn = np.asarray(_draw(rng, spec, draws, f"random.vary.{key}", src), dtype=float)
+        drawn.flags.writeable = False
+        values.append(drawn)
     return Axis("random", tuple(k for k, _ in pairs), tuple(values),
                 {"draws": draws, "seed": seed, "vary": dict(pairs)})
 
@@ -427,12 +494,18 @@ def study_from_spec(spec: Mapping[str, Any], name: str = "<study>") -> Study:
     src = Source(name)
     try:
         base = scenario_from_dict(spec["base"], Source(name, prefix="study.base"))
-        axes = tuple(_random_axis(a["definition"], src) if "definition" in a
-                     else Axis(a["kind"], tuple(a["keys"]), tuple(tuple(v) for v in a["values"]))
-                     for a in spec["axes"])
-    except (KeyError, TypeError):
+        axes = tuple(_recorded_axis(a, src) for a in spec["axes"])
+    except (KeyError, TypeError, AttributeError):
         raise ConfigError(f"{name}: the recorded study is incomplete") from None
     return Study(base, axes, name=name)
+
+
+def _recorded_axis(axis: Mapping[str, Any], src: Source) -> Axis:
+    if "definition" not in axis:
+        return Axis(axis["kind"], tuple(axis["keys"]), tuple(tuple(v) for v in axis["values"]))
+    if axis["kind"] == "seeds":
+        return _seeds(axis["definition"]["count"], src)
+    return _random_axis(axis["definition"], src)
 
 
 def default_folder(study_path: str | Path) -> Path:

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -18,15 +20,22 @@ from quadeso.errors import ConfigError, Interrupted, OutputError
 from quadeso.study.dataset import (
     MANIFEST,
     METRICS,
+    BadChunk,
     Rows,
+    canonical,
+    chunk_files,
     chunk_path,
     chunk_table,
-    failures_in,
+    error_line,
+    failures,
+    identity,
     manifest,
+    read_chunk,
+    read_manifest,
     write_chunk,
 )
 from quadeso.study.plan import Study
-from quadeso.validation import show
+from quadeso.validation import check_enum, check_positive, show
 
 
 def chunk_batch(study: Study, k: int):
@@ -129,27 +138,49 @@ class StudyRun:
         return len(self.written) + len(self.kept) == self.n_chunks
 
 
+class BadChunks(StrEnum):
+    """What a resume does with a chunk file that fails verification (:func:`read_chunk`)."""
+
+    REFUSE = "refuse"  #: stop, naming the file; nothing is run or written
+    RERUN = "rerun"  #: move it into the folder's ``_set_aside`` and run its chunk again
+
+
+SET_ASIDE = "_set_aside"
+"""Folder inside a dataset that bad chunks are moved into with ``BadChunks.RERUN``."""
+
+CONNECT_TIMEOUT = 5.0
+"""Seconds a Dask scheduler has to answer before the study is refused."""
+
+
 def run_study(study: Study, folder: str | Path, *, resume: bool = False,
               progress: bool | None = None, check_all: bool = False,
-              scheduler: Any = None,
+              scheduler: Any = None, connect_timeout: float = CONNECT_TIMEOUT,
+              bad_chunks: BadChunks | str = BadChunks.REFUSE,
               on_chunk: Callable[[int, int], None] | None = None) -> StudyRun:
     """Run ``study`` chunk by chunk into the Parquet dataset ``folder``.
 
-    Before anything runs, every chunk is checked (:func:`check_chunk`; with ``check_all``
-    also packed, which adds the checks of varied step sizes, bandwidths and gains at the cost
-    of packing every scenario twice; without it those run as each chunk is packed, and a
-    refusal there stops the study with the chunks before it kept).  Each chunk is written as
-    soon as it finishes (atomically: a temporary file renamed onto ``part-NNNNNN.parquet``).
+    Nothing is written before the whole study is checked: every chunk's scenarios are built
+    and checked (:func:`check_chunk`; with ``check_all`` also packed, which adds the checks
+    of varied step sizes, bandwidths and gains at the cost of packing every scenario twice;
+    without it those run as each chunk is packed, and a refusal there stops the study with
+    the chunks before it kept).  The folder's ``_study.json`` is written with the first
+    chunk, and each chunk as soon as it finishes (atomically: a temporary file renamed onto
+    ``part-NNNNNN.parquet``).  Every chunk records the study's identity (:func:`identity`).
+
     A folder that already holds a dataset is refused unless ``resume``, which checks that it
-    holds the same study (the chunk size is the folder's) and runs only the chunks that are
-    missing; the dataset is then the same as that of an uninterrupted run.  ``progress``: a
-    bar of scenarios done, rate, time left and failures (None: when stderr is a terminal).
-    ``on_chunk(k, written)`` is called after chunk ``k`` is written (``written`` chunks so
-    far).
+    holds the same study (same identity; a difference is refused naming the first one; the
+    chunk size is the folder's), verifies every chunk in it (:func:`read_chunk`) and runs
+    only the chunks that are missing: the dataset is then the same as that of an
+    uninterrupted run.  A chunk that fails verification (damaged, of another study, other
+    rows) is refused naming its file; with ``bad_chunks="rerun"`` it is moved into
+    ``_set_aside/`` and run again.  ``progress``: a bar of scenarios done, rate, time left and
+    failures (None: when stderr is a terminal).  ``on_chunk(k, written)`` is called after
+    chunk ``k`` is written (``written`` chunks so far).
 
     ``scheduler``: the address of a Dask distributed scheduler (``tcp://HOST:PORT``) or a
     ``distributed.Client``; the chunks then run on its workers, and are written here as they
-    finish (in any order: each is its own file, so the dataset is the same).
+    finish (in any order: each is its own file, so the dataset is the same).  The scheduler
+    must answer within ``connect_timeout`` seconds.
 
     Ctrl-C stops within a moment and raises :class:`quadeso.errors.Interrupted` whose
     ``partial`` is the :class:`StudyRun` of the chunks kept; the chunk that was running is
@@ -161,50 +192,62 @@ def run_study(study: Study, folder: str | Path, *, resume: bool = False,
     if not isinstance(study, Study):
         raise ConfigError(f"run_study needs a quadeso Study, got {type(study).__name__}")
     progress = check_progress_option(progress)
+    bad_chunks = check_enum("bad_chunks", bad_chunks, BadChunks)
+    connect_timeout = check_positive("connect_timeout", connect_timeout, "s")
+    address = check_scheduler(scheduler)
     folder = Path(folder)
-    study = _with_folder_chunk(study, folder, resume)
+    study, kept, bad = _existing(study, folder, resume, bad_chunks)
     out = prepare_output_dir(folder, [MANIFEST], what="the study's output folder")
-    kept = tuple(k for k in range(study.n_chunks) if chunk_path(folder, k).is_file())
-    text = json.dumps(manifest(study), indent=1) + "\n"
-    if not (folder / MANIFEST).is_file():
-        atomic_write_text(folder / MANIFEST, text)
     todo = [k for k in range(study.n_chunks) if k not in kept]
     check = ProgressBar(len(todo), "checking the study", "chunk", progress)
     try:
         for n, k in enumerate(todo):  # the checks that need no packing, before any run
             check_chunk(study, k, pack=check_all)
             check.update_to(n + 1)
+    except BaseException:
+        out.discard_if_empty()
+        raise
     finally:
         check.close()
+    _set_aside(folder, bad)
     n_kept = sum(study.chunk_range(k)[1] - study.chunk_range(k)[0] for k in kept)
-    failures = failures_in(folder, kept)
     bar = ProgressBar(len(study), "study", "scenario", progress)
     bar.update_to(n_kept)
     written: list[int] = []
-    done = [n_kept, failures]
+    done = [n_kept, sum(kept.values())]
+    text = json.dumps(manifest(study), indent=1) + "\n"
 
     def result() -> StudyRun:
-        return StudyRun(out.path, study.n_chunks, tuple(written), kept, done[0], done[1])
+        return StudyRun(out.path, study.n_chunks, tuple(written), tuple(sorted(kept)),
+                        done[0], done[1])
 
-    if scheduler is None:
-        tables = _local_chunks(study, todo, lambda d: bar.update_to(done[0] + d))
-    else:
-        tables = _cluster_chunks(study, todo, scheduler)
     try:
-        for k, table in tables:
-            start, stop = study.chunk_range(k)
-            write_chunk(atomic_write, chunk_path(folder, k), table)
-            written.append(k)
-            done[0] += stop - start
-            done[1] += sum(1 for s in table.column("status").to_pylist() if s != "ok")
-            bar.update_to(done[0])
-            bar.note(f"failures {done[1]}")
-            if on_chunk is not None:
-                on_chunk(k, len(written) + len(kept))
+        if address is None:
+            tables = _local_chunks(study, todo, lambda d: bar.update_to(done[0] + d))
+        else:
+            tables = _cluster_chunks(study, todo, scheduler, connect_timeout)
+        try:
+            for k, table in tables:
+                start, stop = study.chunk_range(k)
+                if not (folder / MANIFEST).is_file():
+                    atomic_write_text(folder / MANIFEST, text)
+                write_chunk(atomic_write, chunk_path(folder, k), table)
+                written.append(k)
+                done[0] += stop - start
+                done[1] += failures(table)
+                bar.update_to(done[0])
+                bar.note(f"failures {done[1]}")
+                if on_chunk is not None:
+                    on_chunk(k, len(written) + len(kept))
+        finally:
+            tables.close()
     except KeyboardInterrupt:  # Interrupted from a batch or a run, or Ctrl-C in between
+        out.discard_if_empty()
         raise Interrupted(_stopped(study, folder, written, kept), result()) from None
+    except BaseException:
+        out.discard_if_empty()
+        raise
     finally:
-        tables.close()
         bar.close()
     return result()
 
@@ -216,25 +259,100 @@ def _local_chunks(study: Study, todo: Sequence[int],
         yield k, run_chunk(study, k, progress)
 
 
-def _cluster_chunks(study: Study, todo: Sequence[int],
-                    scheduler: Any) -> Iterator[tuple[int, Any]]:
-    """(k, table) of each chunk of ``todo``, run on a Dask cluster, as they finish.
+_INPROC = re.compile(r"inproc://[^\s/]+/\d+/\d+")
+"""The address of a scheduler in this process (a LocalCluster without processes)."""
+_ADDRESS = re.compile(r"(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+)"
+                      r":(\d{1,5})")
 
-    ``scheduler`` is the address of a Dask distributed scheduler (``tcp://HOST:PORT``) or a
-    ``distributed.Client``.  The study is sent to the workers once; each task runs one chunk
-    with :func:`run_chunk` (the compiled batch kernel on the worker's cores).  Closing the
-    iterator (Ctrl-C, an error) cancels the chunks not yet finished.
+
+def check_scheduler(scheduler: Any) -> str | None:
+    """The address of ``scheduler``, or None for none.
+
+    ``scheduler`` is a Dask scheduler's ``[PROTOCOL://]HOST:PORT`` or a
+    ``distributed.Client``; anything else, or an address when Dask distributed is not
+    installed, is a ConfigError.  Only the form is checked here; whether a scheduler answers
+    is found when connecting.
     """
+    if scheduler is None:
+        return None
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise ConfigError("a scheduler needs Dask distributed: pip install "
                           "'quadeso[cluster]' (or distributed)") from None
-    own = not isinstance(scheduler, Client)
+    if isinstance(scheduler, str):
+        if _INPROC.fullmatch(scheduler):
+            return scheduler
+        match = _ADDRESS.fullmatch(scheduler)
+        if match is None or not 1 <= int(match.group(3)) <= 65535:
+            raise ConfigError(f"scheduler must be the address of a Dask scheduler, "
+                              f"[PROTOCOL://]HOST:PORT (e.g. tcp://10.0.0.5:8786, a port "
+                              f"1-65535), got {show(scheduler)}")
+        return scheduler
     try:
-        client = Client(scheduler, set_as_default=False) if own else scheduler
+        from distributed import Client
+    except ImportError:
+        Client = None
+    if Client is not None and isinstance(scheduler, Client):
+        return str(scheduler.scheduler.address) if scheduler.scheduler else "<client>"
+    raise ConfigError(f"scheduler must be a Dask scheduler's address or a distributed.Client, "
+                      f"got {type(scheduler).__name__}")
+
+
+def _connect(address: str, timeout: float) -> Any:
+    """A ``distributed.Client`` of the scheduler at ``address``.
+
+    ConfigError within about ``timeout`` seconds when nothing answers there, or what answers
+    is not a Dask scheduler.
+    """
+    import asyncio
+
+    from distributed import Client
+    from distributed.comm import connect
+
+    async def probe() -> None:  # a bounded handshake before the client's own retries
+        comm = await connect(address, timeout=timeout)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity"}), timeout)
+            reply = await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+        if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+            raise OSError("what answers there is not a Dask scheduler")
+
+    try:
+        asyncio.run(asyncio.wait_for(probe(), timeout))
+    except TimeoutError:
+        raise ConfigError(f"cannot reach the Dask scheduler {address}: no scheduler answered "
+                          f"within {timeout:g} s (raise the wait with --connect-timeout)") \
+            from None
     except (OSError, ValueError, TypeError) as err:
-        raise ConfigError(f"cannot reach the Dask scheduler {show(scheduler)}: {err}") from None
+        raise ConfigError(f"cannot reach the Dask scheduler {address}: {error_line(err)} "
+                          f"(is a scheduler running there? raise the wait with "
+                          f"--connect-timeout)") from None
+    except Exception as err:  # a protocol error from a server that is not a scheduler
+        raise ConfigError(f"cannot reach the Dask scheduler {address}: what answers there is "
+                          f"not a Dask scheduler ({type(err).__name__})") from None
+    try:
+        return Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError, TypeError) as err:
+        raise ConfigError(f"cannot reach the Dask scheduler {address}: {err}") from None
+
+
+def _cluster_chunks(study: Study, todo: Sequence[int], scheduler: Any,
+                    timeout: float) -> Iterator[tuple[int, Any]]:
+    """(k, table) of each chunk of ``todo``, run on a Dask cluster, as they finish.
+
+    ``scheduler`` is the address of a Dask distributed scheduler or a ``distributed.Client``.
+    The study is sent to the workers once; each task runs one chunk with :func:`run_chunk`
+    (the compiled batch kernel on the worker's cores).  Closing the iterator (Ctrl-C, an
+    error) cancels the chunks not yet finished; a client opened here is closed on every
+    path.
+    """
+    from distributed import Client, as_completed
+
+    own = not isinstance(scheduler, Client)
+    client = _connect(scheduler, timeout) if own else scheduler
     futures = []
     try:
         # A key of its own (not the study's hash): a resume right after an interrupted run
@@ -247,36 +365,125 @@ def _cluster_chunks(study: Study, todo: Sequence[int],
         for future in as_completed(futures, loop=client.loop):
             yield index[future.key], future.result()
     finally:
-        if futures:
-            client.cancel(futures)
-        if own:
-            client.close()
+        try:
+            if futures:
+                client.cancel(futures)
+        finally:
+            if own:
+                client.close(timeout=timeout)
 
 
-def _stopped(study: Study, folder: Path, written: list[int], kept: tuple[int, ...]) -> str:
+def _stopped(study: Study, folder: Path, written: list[int], kept: Any) -> str:
     n = len(written) + len(kept)
     return (f"study interrupted: {n} of {study.n_chunks} chunks are in {folder} (resume with "
             f"--resume)")
 
 
-def _with_folder_chunk(study: Study, folder: Path, resume: bool) -> Study:
-    """The study with the chunk size of the dataset already in ``folder`` (for a resume)."""
-    manifest = folder / MANIFEST
-    has_parts = folder.is_dir() and any(folder.glob("part-*.parquet"))
+def _existing(study: Study, folder: Path, resume: bool,
+              bad_chunks: BadChunks) -> tuple[Study, dict[int, int], list[Path]]:
+    """What ``folder`` already holds, checked against ``study``.
+
+    Returns the study with the folder's chunk size, the failures of each verified chunk kept
+    (by chunk number) and the bad chunk files to set aside.
+    """
+    if folder.exists() and not folder.is_dir():
+        return study, {}, []  # prepare_output_dir refuses it
+    files = chunk_files(folder) if folder.is_dir() else {}
+    has_manifest = (folder / MANIFEST).exists()
     if not resume:
-        if manifest.exists() or has_parts:
+        if has_manifest or files:
             raise OutputError(f"{folder} already holds a study dataset; resume it with "
                               f"--resume or choose another folder")
-        return study
-    if not manifest.is_file():
-        if has_parts:
+        return study, {}, []
+    if not has_manifest:
+        if files:
             raise OutputError(f"{folder} holds chunks but no {MANIFEST}: it cannot be resumed")
-        return study
+        return study, {}, []
+    old = read_manifest(folder)
+    if old["identity"] != identity(study):
+        where = _readable(first_difference(old["study"], json.loads(canonical(study.spec()))),
+                          old["study"])
+        raise ConfigError(f"{study.name}: the study differs from the one in {folder} "
+                          f"({where}); run it into another folder")
+    study = dataclasses.replace(study, chunk=old["chunk"])
+    kept: dict[int, int] = {}
+    bad: list[Path] = []
+    for k, path in files.items():
+        try:
+            if not 0 <= k < study.n_chunks:
+                raise BadChunk(path, f"is not a chunk of this study (which has chunks 0 to "
+                                     f"{study.n_chunks - 1})")
+            kept[k] = failures(read_chunk(path, old, k))
+        except BadChunk as err:
+            if bad_chunks is BadChunks.REFUSE:
+                raise BadChunk(err.path, f"{err.reason}; remove it, or resume with "
+                                         f"--rerun-bad to set it aside and run its chunk "
+                                         f"again") from None
+            bad.append(path)
+    return study, kept, bad
+
+
+def _set_aside(folder: Path, bad: list[Path]) -> None:
+    """Move the bad chunk files into ``folder/_set_aside`` (never over an earlier one)."""
+    if not bad:
+        return
+    aside = folder / SET_ASIDE
+    aside.mkdir(exist_ok=True)
+    for path in bad:
+        target = aside / path.name
+        n = 1
+        while target.exists():
+            target = aside / f"{path.name}.{n}"
+            n += 1
+        path.rename(target)
+
+
+def first_difference(old: Any, new: Any, where: str = "") -> str:
+    """Where two recorded studies first differ, and how: ``key: A in the folder, B here``."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in sorted(set(old) | set(new)):
+            if key not in new or key not in old:
+                side = "the folder's" if key in old else "this"
+                return f"{_path(where, key)} is only in {side} study"
+            if old[key] != new[key] or _types(old[key]) != _types(new[key]):
+                return first_difference(old[key], new[key], _path(where, key))
+    elif isinstance(old, list) and isinstance(new, list):
+        for j, (a, b) in enumerate(zip(old, new, strict=False)):
+            if a != b or _types(a) != _types(b):
+                return first_difference(a, b, f"{where}[{j}]")
+        if len(old) != len(new):
+            return f"{where or 'the study'}: {len(old)} entries in the folder, {len(new)} here"
+    return f"{where or 'the study'}: {_typed(old)} in the folder, {_typed(new)} here"
+
+
+def _readable(where: str, spec: dict[str, Any]) -> str:
+    """``where`` with an axis's values named by their key (``grid estimator.omega_q[2]``)."""
+    match = re.match(r"axes\[(\d+)\]\.values\[(\d+)\](\[\d+\])?", where)
+    if match is None:
+        return where
     try:
-        old = json.loads(manifest.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        raise OutputError(f"cannot read {manifest}: {err}") from None
-    if old.get("study") != json.loads(json.dumps(study.spec())):
-        raise ConfigError(f"{study.name}: the study differs from the one in {folder} (its base "
-                          f"scenario or varied values changed); run it into another folder")
-    return dataclasses.replace(study, chunk=int(old["chunk"]))
+        axis = spec["axes"][int(match.group(1))]
+        name = f"{axis['kind']} {axis['keys'][int(match.group(2))]}"
+    except (KeyError, IndexError, TypeError):
+        return where
+    return name + (match.group(3) or "") + where[match.end():].replace(" entries ", " values ")
+
+
+def _path(where: str, key: str) -> str:
+    return f"{where}.{key}" if where else key
+
+
+def _types(value: Any) -> Any:
+    """The shape of ``value`` with the type of every leaf (70 and 70.0 differ)."""
+    if isinstance(value, dict):
+        return {k: _types(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_types(v) for v in value]
+    return type(value).__name__
+
+
+def _typed(value: Any) -> str:
+    kind = {"int": "a whole number", "float": "a float", "str": "a string", "bool": "a bool",
+            "list": "a list", "dict": "a table", "NoneType": "null"}.get(
+        type(value).__name__, type(value).__name__)
+    return f"{show(value)} ({kind})"
