@@ -21,6 +21,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import tomli_w
+from hypothesis import given, settings
+from hypothesis import strategies as hs
 
 from quadeso.cli import main
 from quadeso.errors import ConfigError, OutputError
@@ -399,3 +401,69 @@ def test_an_unwritable_folder_is_refused_before_the_checks(tmp_path):
     (tmp_path / "file").write_text("")
     with pytest.raises(OutputError):
         run_study(study_from_text(text()), tmp_path / "file" / "out")
+
+
+# ------------------------------------------------------------------------------------------
+# Property: any one change of a recorded study changes its identity and is named
+
+
+LEAF = hs.one_of(hs.integers(-10, 10), hs.floats(-10, 10, allow_nan=False), hs.booleans(),
+                 hs.text("abc", max_size=3))
+SPEC = hs.recursive(LEAF, lambda inner: hs.lists(inner, max_size=3)
+                    | hs.dictionaries(hs.text("xyz", min_size=1, max_size=2), inner,
+                                      max_size=3), max_leaves=12)
+
+
+def _paths(value, where=""):
+    """Every leaf of a JSON-like value with its path as first_difference writes it."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _paths(v, f"{where}.{k}" if where else k)
+    elif isinstance(value, list):
+        for j, v in enumerate(value):
+            yield from _paths(v, f"{where}[{j}]")
+    else:
+        yield where, value
+
+
+def _set(value, path_keys, new):
+    if not path_keys:
+        return new
+    head, *rest = path_keys
+    copy = dict(value) if isinstance(value, dict) else list(value)
+    copy[head] = _set(value[head], rest, new)
+    return copy
+
+
+def _keys(value, where=()):
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _keys(v, (*where, k))
+    elif isinstance(value, list):
+        for j, v in enumerate(value):
+            yield from _keys(v, (*where, j))
+    else:
+        yield where
+
+
+@given(spec=hs.dictionaries(hs.text("xyz", min_size=1, max_size=2), SPEC, min_size=1,
+                            max_size=3), data=hs.data())
+@settings(max_examples=200, deadline=None)
+def test_any_one_change_of_a_study_changes_its_identity_and_is_named(spec, data):
+    from quadeso.study.dataset import _hash
+    from quadeso.study.run import first_difference
+
+    leaves = list(_keys(spec))
+    if not leaves:
+        return
+    where = data.draw(hs.sampled_from(leaves))
+    old = spec
+    for k in where:
+        old = old[k]
+    new_leaf = data.draw(LEAF.filter(lambda v: type(v) is not type(old) or v != old))
+    changed = _set(spec, list(where), new_leaf)
+    assert _hash(changed) != _hash(spec)
+    path = dict(_paths(spec))
+    named = [p for p in path if p and first_difference(spec, changed).startswith(p + ":")]
+    assert named, first_difference(spec, changed)
+    assert _hash(json.loads(json.dumps(spec))) == _hash(spec)  # a JSON round trip keeps it

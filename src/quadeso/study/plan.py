@@ -35,7 +35,7 @@ DEFAULT_CHUNK = 1024
 MAX_SCENARIOS = 10**8
 """Most scenarios one study may hold.
 
-Every scenario is built and checked before any runs (about 0.1 ms each), and a random
+Every scenario is built and checked before any runs (50-130 µs each here), and a random
 axis holds its draws in memory (8 bytes per value): 10^8 scenarios are hours of checking and
 far longer of running, so a larger study is refused at once, to be split into several."""
 
