@@ -168,3 +168,36 @@ def test_estimator_changes_name_what_the_run_cannot_take():
     assert lacks.value.fields == ("init",) and lacks.value.estimator == "LDO"
     with pytest.raises(ConfigError, match="omega_q"):  # the record's own check
         experiment_config("hover", "sf-eso", estimator_changes={"omega_q": -1.0})
+
+
+# quadeso analyze: every input is checked before anything is printed or written, a prediction
+# that is not finite is refused (never a suggestion from NaNs), and --json is the last line.
+
+@pytest.mark.parametrize("args,needle", [
+    (["--band", "1", "1e300"], "--band 1 1e+300 spans more than"),  # NaNs, then a suggestion
+    (["--band", "1e200", "1e201"], "--band 1e+200 1e+201"),  # within the ratio, overflows
+    (["--band", "3", "1"], "lo <= hi"),
+    (["--noise", "1e308"], "--noise 1e+308"),
+    (["--omega-q", "1e300"], "--omega-q 1e+300"),  # the table printed, then the refusal
+    (["--omega-q", "10", "2e5"], "--omega-q 200000"),
+])
+def test_analyze_refuses_what_it_cannot_compute_before_any_output(args, needle, tmp_path):
+    out = tmp_path / "new" / "deeper"
+    p = run_cli("analyze", *args, "--out", str(out))
+    assert p.returncode == 2, p.stderr
+    lines = [line for line in p.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, p.stderr  # and no RuntimeWarning of numpy
+    assert lines[0].startswith("quadeso analyze: error: ") and needle in lines[0], p.stderr
+    assert p.stdout == ""
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_analyze_json_is_the_last_line_with_out(tmp_path, capsys):
+    assert main(["analyze", "--out", str(tmp_path), "--json"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    data = json.loads(lines[-1])
+    assert data["suggested_omega_q"] == json.loads(
+        (tmp_path / "analysis.json").read_text())["suggested_omega_q"]
+    assert any(line.startswith("wrote analysis.md") for line in lines[:-1])
+    for name in ("bode.png", "tradeoff.png", "analysis.md"):
+        assert (tmp_path / name).stat().st_size > 100

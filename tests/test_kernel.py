@@ -1,5 +1,6 @@
 """Composition: one generated, cached loop per composition; a new controller is one module."""
 
+import importlib
 import sys
 import textwrap
 
@@ -233,3 +234,88 @@ def test_a_second_process_waits_for_the_loop_another_is_compiling(tmp_path):
         log.open("a").write("parent\n")
     assert child.wait(timeout=60) == 0
     assert log.read_text() == "child\nparent\n"
+
+
+# --- a damaged loop file in the cache --------------------------------------------------------
+
+
+@pytest.mark.parametrize("damage", ["truncated", "bytes", "other code"])
+def test_a_damaged_loop_file_in_the_cache_is_rewritten(damage, tmp_path, monkeypatch):
+    """A cut-short or garbled loop file gave a SyntaxError on every run (and a different but
+    valid file would have run other code): its content is compared and the file rewritten.
+    Only the module is loaded here; nothing is compiled."""
+    import os
+
+    from quadeso.kernel import build
+
+    comp = composition(experiment_config("hover", "sf-eso", duration=0.1))
+    source = comp.source()
+    name = build.kernel_name(comp, source)
+    monkeypatch.setenv(build.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(build, "_LOADED", {})
+    monkeypatch.delitem(sys.modules, name, raising=False)  # restored afterwards
+    path = tmp_path / f"{name}.py"
+    bad = {"truncated": source[:len(source) // 2].encode(),
+           "bytes": b"\x00\xff\xfe garbage \x80" * 10,
+           "other code": b"integrate = None\n"}[damage]
+    path.write_bytes(bad)
+    module = kernel_for(comp)
+    assert path.read_text(encoding="utf-8") == source
+    assert callable(module.integrate) and module.__file__ == str(path)
+    assert not list(tmp_path.glob("*.tmp"))
+    # An intact file is left as it is (numba's cache is keyed on its time stamp).
+    monkeypatch.setattr(build, "_LOADED", {})
+    os.utime(path, ns=(1_000_000_000, 1_000_000_000))
+    kernel_for(comp)
+    assert path.stat().st_mtime_ns == 1_000_000_000
+
+
+# --- solve_ivp's budget of evaluations ---------------------------------------------------------
+
+
+def test_solve_ivp_stops_at_its_budget_of_evaluations_and_says_so():
+    from quadeso.errors import EvaluationBudgetError
+    from quadeso.simulate import DEFAULT_IVP_MAX_EVALUATIONS
+    from quadeso.status import Status
+
+    assert DEFAULT_IVP_MAX_EVALUATIONS == 2_000_000
+    sc = experiment_config("hover", "sf-eso", duration=1.0)
+    with pytest.raises(EvaluationBudgetError) as err:
+        simulate(sc, "solve_ivp", max_evaluations=3000)
+    message = str(err.value)
+    assert "\n" not in message
+    for words in ("of 1 s", "budget of 3,000 right-hand-side evaluations", "max_evaluations",
+                  "compiled engine", "--engine compiled"):
+        assert words in message, message
+    partial, used = err.value.partial, err.value.evaluations
+    assert 3000 <= used < 3100  # stopped at the end of the step that used the budget up
+    assert partial.status is Status.INTERRUPTED and partial.message == message
+    assert 0.0 < partial.t_stop < 1.0 and partial.t[-1] <= partial.t_stop
+    assert partial.signals.data.shape[0] == len(partial.t) > 1
+    # The same run with room enough, or without a limit, ends as before.
+    full = simulate(sc.with_(duration=0.1), "solve_ivp", max_evaluations=None)
+    assert full.ok and full.t_stop == pytest.approx(0.1)
+    assert simulate(sc.with_(duration=0.1), "solve_ivp").ok
+    from quadeso.errors import ConfigError
+
+    for bad in (0, 2.5, "many", True):
+        with pytest.raises(ConfigError, match="max_evaluations"):
+            simulate(sc, "solve_ivp", max_evaluations=bad)
+
+
+def test_a_stiff_solve_ivp_run_on_the_cli_ends_in_one_line_naming_the_compiled_engine(
+        monkeypatch, capsys):
+    """`quadeso simulate --engine solve_ivp --omega-q 500 --duration 5` ran for minutes; at
+    the default budget it stops after about a minute here, at this smaller one at once."""
+    from quadeso.cli import main
+
+    engine = importlib.import_module("quadeso.simulate")
+    monkeypatch.setitem(engine.simulate.__kwdefaults__, "max_evaluations", 20_000)
+    code = main(["simulate", "--engine", "solve_ivp", "--omega-q", "500", "--duration", "5"])
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()
+             and not line.startswith("quadeso: compiling the closed loop")]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith("quadeso simulate: error: stopped at t = ")
+    for words in ("20,000 right-hand-side evaluations", "--engine compiled"):
+        assert words in lines[0], lines[0]

@@ -19,7 +19,7 @@ import pytest
 import quadeso as q
 from quadeso.blocks.control.pid import CascadedPID
 from quadeso.cli import main
-from quadeso.errors import ConfigError
+from quadeso.errors import ConfigError, EvaluationBudgetError
 from quadeso.signals import Channel, Sine
 from quadeso.simulate import check_run
 
@@ -163,6 +163,24 @@ CLI_CASES = [
     cli(["simulate", "--out", "{tmp}/new/deeper", "--dt", "1e-9"], 2, "memory budget"),
     cli(["simulate", "--out", "{tmp}/new", "--engine", "solve_ivp", *SAMPLED], 2,
         "solve_ivp"),
+    # analysis and comparison
+    cli(["analyze", "--band", "1", "1e300", "--out", "{tmp}/new"], 2, "--band 1 1e+300"),
+    cli(["analyze", "--band", "1e200", "1e201", "--out", "{tmp}/new"], 2, "--band 1e+200"),
+    cli(["analyze", "--band", "3", "1", "--out", "{tmp}/new"], 2, "lo <= hi"),
+    cli(["analyze", "--noise", "1e308", "--out", "{tmp}/new"], 2, "--noise 1e+308"),
+    cli(["analyze", "--omega-q", "1e300", "--out", "{tmp}/new/deeper"], 2, "--omega-q 1e+300"),
+    cli(["analyze", "--out", "{tmp}/file.txt"], 2, "file.txt"),
+    cli(["compare", "--controllers", "sf-ldo", "--cases", "hover:realistic", "--out",
+         "{tmp}/new"], 2, "LDO needs the true full state"),
+    cli(["compare", "--cases", "hover", "--omega-q", "1000", "--out", "{tmp}/new/deeper"], 2,
+        "omega_q = 1000 rad/s is refused for sf-eso on hover"),
+    cli(["compare", "--metric", "speed", "--out", "{tmp}/new"], 2, "unknown metric 'speed'"),
+    cli(["compare", "--cases", "hover:windy", "--out", "{tmp}/new"], 2, "windy"),
+    cli(["compare", "--cases", "nowhere.toml", "--out", "{tmp}/new"], 2, "does not exist"),
+    cli(["compare", "--controllers", "mpc"], 2, "--controllers"),
+    # python api
+    cli(["simulate", "--duration", "1", "--dt", "0.00499999"], 2,
+        "dt = 0.00499999 s does not divide duration = 1 s (200.000400001 steps)"),
 ]
 
 
@@ -535,6 +553,58 @@ API_CASES = [
     api(lambda: q.run_batch(q.Batch.replicate(BASE, 2), progress="yes"), "progress",
         id="batch progress yes"),
     api(lambda: q.run_batch(BASE), "Batch", id="run_batch a scenario"),
+    # analysis and comparison
+    api(lambda: importlib.import_module("quadeso.compare").ranking([], "hover", "speed"),
+        "unknown metric 'speed'; known: iae", id="ranking unknown metric"),
+    api(lambda: importlib.import_module("quadeso.compare").format_ranking([], ["ise", "x"]),
+        "unknown metric 'x'", id="format_ranking unknown metric"),
+    api(lambda: importlib.import_module("quadeso.compare").cases_of(["hover"], -1.0),
+        "omega_q", id="compare negative omega_q"),
+    api(lambda: (lambda c: c.plan(["sf", "sf-eso"], c.cases_of(["hover"], 1000.0),
+                                  skip_refused=True))(importlib.import_module("quadeso.compare")),
+        "omega_q = 1000 rad/s is refused for sf-eso", id="compare bandwidth the ESO refuses"),
+    api(lambda: (lambda c: c.plan(["sf", "nope"], c.cases_of(["hover"]), skip_refused=True))(
+        importlib.import_module("quadeso.compare")), "unknown controller 'nope'",
+        id="compare unknown controller"),
+    api(lambda: q.StateFeedbackGains.from_poles([-1 + 1j, -2, -3, -4], [-1, -2]),
+        "not closed under conjugation", id="pole without its conjugate"),
+    api(lambda: q.StateFeedbackGains.from_poles([-1e50, -2e50, -3e50, -4e50], [-1, -2]),
+        "cannot be placed in double precision", id="poles at -1e50"),
+    api(lambda: q.StateFeedbackGains.from_poles([-1e50, -2, -3, -4], [-1, -2]),
+        "[-1e+50, -2, -3, -4] cannot be placed", id="poles -1e50 with -2"),
+    api(lambda: q.StateFeedbackGains.from_poles([-1, -2, -3, -4], [-1e154, -2e154]),
+        "cannot be placed", id="yaw poles at -1e154"),
+    # python api
+    api(lambda: importlib.import_module("quadeso.turbulence").Dryden(length=(1e-300, 1, 1)),
+        "'length' u [m] must be between 0.001 and 1e+06 m", id="dryden length 1e-300"),
+    api(lambda: importlib.import_module("quadeso.turbulence").Dryden(sigma=(1e200, 1, 1)),
+        "'sigma' u [m/s] must be between 0 and 100 m/s", id="dryden sigma 1e200"),
+    api(lambda: importlib.import_module("quadeso.turbulence").discretize(
+        importlib.import_module("quadeso.turbulence").Dryden(sigma=(1, 1, 1),
+                                                             length=(1e-3, 1, 1)), 5.0, 0.005),
+        "L >= 0.0025 m", id="dryden length too short for the step"),
+    api(lambda: q.experiment_config("hover", eso=q.EsoSettings(init="measurement"),
+                                    eso_init="true"),
+        "eso_init = 'true' contradicts the ESO's init 'measurement'", id="eso init conflict"),
+    api(lambda: q.experiment_config("hover", disturbance=q.Disturbance(
+        entry="linearized-input"), entry="force"), "entry = 'force' contradicts",
+        id="disturbance entry conflict"),
+    api(lambda: q.Scenario(dt=np.float64(np.float32(0.005)), duration=50.0),
+        "dt = 0.004999999888241291 s", id="float32 step as a double"),
+    api(lambda: q.simulate(BASE).signals.block("bogus"), "no block 'bogus'; the table's "
+        "blocks: plant, control", KeyError, id="signals unknown block"),
+    api(lambda: q.simulate(BASE).signals[0:10], "signals are looked up by name", TypeError,
+        id="signals sliced"),
+    api(lambda: q.simulate(BASE).eso_states(4), "axis must be one of 0 (x)",
+        id="eso_states axis 4"),
+    api(lambda: q.simulate(BASE).eso_states(-1), "axis must be one of 0 (x)",
+        id="eso_states axis -1"),
+    api(lambda: q.simulate(BASE, "solve_ivp", max_evaluations=0), "max_evaluations",
+        id="solve_ivp budget 0"),
+    api(lambda: q.simulate(BASE, "solve_ivp", max_evaluations=100),
+        "budget of 100 right-hand-side evaluations",
+        EvaluationBudgetError,
+        id="solve_ivp budget used up"),
 ]
 
 

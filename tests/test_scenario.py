@@ -131,3 +131,96 @@ def test_experiment_options_are_checked():
 def test_defaults_agree_between_api_and_experiments():
     """The scenario's defaults are the paper reading's: SF-ESO with true-state feedback."""
     assert Scenario().controller == experiment_config("hover", "sf-eso").controller
+
+
+# -- settings passed in are honoured or refused, never replaced by a preset -----------------
+
+
+def test_an_eso_passed_in_keeps_its_init_and_multirate():
+    from dataclasses import replace
+
+    from quadeso.blocks.estimation import EsoInit, MultiRate
+    from quadeso.blocks.estimation_ldo import LdoSettings
+
+    for key in ("eso", "estimator"):
+        sc = experiment_config("hover", "sf-eso", **{key: EsoSettings(init="measurement")})
+        assert sc.estimator.init is EsoInit.MEASUREMENT, key
+    # The realistic preset's init and multirate apply to fields left at their defaults ...
+    sc = experiment_config("hover", "sf-eso", conditions="realistic",
+                           eso=EsoSettings(omega_q=40.0))
+    assert (sc.estimator.init, sc.estimator.multirate) == (EsoInit.MEASUREMENT,
+                                                            MultiRate.PREDICT)
+    # ... not to those the caller set, and the keywords set the defaults too.
+    sc = experiment_config("hover", "sf-eso", conditions="realistic",
+                           eso=EsoSettings(init="zero", multirate="hold"),
+                           eso_init="zero", eso_multirate="hold")
+    assert (sc.estimator.init, sc.estimator.multirate) == (EsoInit.ZERO, MultiRate.HOLD)
+    sc = experiment_config("hover", "sf-eso", eso=EsoSettings(init="measurement"),
+                           eso_init="measurement")
+    assert sc.estimator.init is EsoInit.MEASUREMENT
+    with pytest.raises(ConfigError, match="eso_init = 'true' contradicts the ESO's init "
+                                          "'measurement'"):
+        experiment_config("hover", "sf-eso", eso=EsoSettings(init="measurement"),
+                          eso_init="true")
+    with pytest.raises(ConfigError, match="eso_multirate = 'hold' contradicts"):
+        experiment_config("hover", "sf-eso", execution="sampled", control_rate=500.0,
+                          eso=EsoSettings(multirate="predict"), eso_multirate="hold")
+    with pytest.raises(ConfigError, match="both set the ESO's initial state"):
+        experiment_config("hover", "sf-eso", eso_init="zero",
+                          estimator_changes={"init": "measurement"})
+    # An estimator without those fields is left alone.
+    ldo = experiment_config("hover", "sf-ldo", ldo=LdoSettings(omega_q=20.0)).estimator
+    assert ldo == replace(LdoSettings(), omega_q=20.0)
+
+
+def test_a_disturbance_passed_in_keeps_its_entry():
+    from dataclasses import replace
+
+    from quadeso.disturbances import DisturbanceEntry, no_disturbance, paper_disturbance
+
+    linearized = replace(paper_disturbance(), entry="linearized-input")
+    sc = experiment_config("hover", "sf-eso", disturbance=linearized)
+    assert sc.disturbance.entry is DisturbanceEntry.LINEARIZED_INPUT
+    assert sc.disturbance == linearized
+    # A disturbance at the default entry takes the reading's (the CLI's presets rely on it).
+    sc = experiment_config("hover", "sf-eso", reading="linearized-input",
+                           disturbance=no_disturbance())
+    assert sc.disturbance.entry is DisturbanceEntry.LINEARIZED_INPUT
+    assert experiment_config("hover", "sf-eso", disturbance=linearized,
+                             entry="linearized-input").disturbance == linearized
+    with pytest.raises(ConfigError, match="entry = 'force' contradicts the disturbance's "
+                                          "entry 'linearized-input'"):
+        experiment_config("hover", "sf-eso", disturbance=linearized, entry="force")
+
+
+# -- numpy floats as steps and durations --------------------------------------------------------
+
+
+def test_a_float32_step_is_the_decimal_it_prints():
+    """np.float32(0.005) is 0.004999999888 as a double, which does not divide 50 s; its
+    shortest decimal, 0.005, is the same float32 and does, so it is the step."""
+    step = np.float32(0.005)
+    assert float(step) != 0.005 and np.float32(0.005) == step
+    sc = experiment_config("hover", "sf-eso", dt=step)
+    assert type(sc.dt) is float and sc.dt == 0.005 and sc.n_steps == 10_000
+    sc = Scenario(dt=np.float32(0.002), duration=np.float32(0.1), execution="sampled",
+                  control_rate=np.float32(500.0))
+    assert (sc.dt, sc.duration, sc.control_rate, sc.n_steps) == (0.002, 0.1, 500.0, 50)
+    assert Scenario(dt=np.float16(0.01), duration=1.0).n_steps == 100
+    # A double keeps every digit: the float64 of float32(0.005) does not divide 50 s.
+    with pytest.raises(ConfigError) as err:
+        Scenario(dt=np.float64(step), duration=50.0)
+    message = str(err.value)
+    assert "dt = 0.004999999888241291 s" in message and "10000.0002235 steps" in message
+    assert "Use e.g. dt = 0.005 s" in message, message
+
+
+def test_a_step_that_does_not_divide_is_shown_with_the_digits_that_differ():
+    with pytest.raises(ConfigError) as err:
+        Scenario(dt=0.00499999, duration=1.0)
+    message = str(err.value)
+    # Not "dt = 0.005 s does not divide ... (200 steps)", which contradicts itself.
+    assert "dt = 0.00499999 s does not divide duration = 1 s (200.00040000" in message, message
+    assert "Use e.g. dt = 0.005 s" in message
+    with pytest.raises(ConfigError, match=r"\(16666\.6666667 steps\).*dt = 0\.002999940001 s"):
+        Scenario(dt=0.003, duration=50.0)

@@ -95,3 +95,63 @@ def test_stepped_table_equals_the_direct_sines_at_every_rk4_stage():
             worst = max(worst, np.max(np.abs(w["sin"][used] - ref_sin[used])),
                         np.max(np.abs(w["cos"][used] - ref_cos[used])))
     assert 0 < worst < 1e-13
+
+
+# --- the result's signal table: looked up by name, clear errors otherwise ---------------------
+
+
+@pytest.fixture(scope="module")
+def short_result():
+    from quadeso.experiments import experiment_config
+    from quadeso.simulate import simulate
+
+    return simulate(experiment_config("hover", "sf-eso", duration=0.05))
+
+
+def test_an_unknown_block_is_refused_naming_the_known_ones(short_result):
+    table = short_result.signals
+    assert table.blocks == ("plant", "control", "estimation", "actuation", "disturbance",
+                            "reference", "sensing")
+    names, data = table.block("plant")
+    assert len(names) == 12 and data.shape == (len(short_result.t), 12)
+    for bad in ("bogus", "plant.", "plant.x", ""):
+        with pytest.raises(KeyError) as err:
+            table.block(bad)
+        message = err.value.args[0]
+        assert f"no block {bad!r}" in message and "plant, control, estimation" in message
+
+
+def test_signals_are_looked_up_by_name_only(short_result):
+    table = short_result.signals
+    for key in (slice(0, 10), 0, ("plant.x",), None):
+        with pytest.raises(TypeError) as err:
+            table[key]
+        message = err.value.args[0]
+        assert "looked up by name" in message and "table['plant.x']" in message
+        assert "table.columns" in message and "table.block('plant')" in message
+        assert "\n" not in message
+    assert slice(0, 10) not in table and "plant.x" in table
+    with pytest.raises(KeyError, match=r"no signal 'plant\.q'; known: plant\.x"):
+        table["plant.q"]
+    with pytest.raises(KeyError, match=r"no signal 'x'; known: plant\.x"):
+        table.columns(["x"])
+    with pytest.raises(KeyError, match="no signal 'x'"):
+        table.unit("x")
+    with pytest.raises(TypeError, match="list of signal names"):
+        table.columns("plant.x")
+    np.testing.assert_array_equal(table.columns(("plant.x", "plant.y")),
+                                  table.data[:, [0, 2]])
+
+
+def test_eso_states_check_the_axis(short_result):
+    r = short_result
+    n = len(r.t)
+    assert r.eso_states(0).shape == (n, 5) and r.eso_states(3).shape == (n, 0)
+    np.testing.assert_array_equal(r.eso_states("z"), r.eso_states(np.int64(2)))
+    assert r.eso_output_estimates("y").shape == (n, 4)
+    for bad in (4, -1, 1.0, "q", None, True):
+        with pytest.raises(ConfigError) as err:
+            r.eso_states(bad)
+        assert "0 (x), 1 (y), 2 (z), 3 (psi)" in str(err.value)
+        with pytest.raises(ConfigError, match="axis must be one of"):
+            r.eso_output_estimates(bad)

@@ -276,3 +276,113 @@ def test_bad_discretization_arguments():
         discretize(CASE, 5.0, 0.0)
     with pytest.raises(ConfigError, match="number of samples"):
         realize(discretize(CASE, 5.0, 0.01), 0, np.random.default_rng(0))
+
+
+# --- the range where the discretization is right ----------------------------------------------
+
+
+@pytest.mark.parametrize(("kwargs", "words"), [
+    ({"length": (1e-300, 1.0, 1.0)}, ["'length' u [m]", "1e-300", "0.001", "1e+06"]),
+    ({"length": (1.0, 1e300, 1.0)}, ["'length' v [m]", "1e+300", "0.001", "1e+06"]),
+    ({"sigma": (1e200, 1.0, 1.0)}, ["'sigma' u [m/s]", "1e+200", "between 0 and 100"]),
+    ({"sigma": (1.0, 1.0, 100.5)}, ["'sigma' w [m/s]", "100.5", "between 0 and 100"]),
+    ({"wind_speed_20ft": 1e200}, ["'wind_speed_20ft' [m/s]", "1e+200", "<= 500"]),
+])
+def test_values_beyond_the_accurate_range_are_refused_with_the_range(kwargs, words):
+    with pytest.raises(ConfigError) as err:
+        Dryden(**kwargs)
+    for word in words:
+        assert word in str(err.value), str(err.value)
+
+
+def test_a_length_too_short_for_the_step_is_refused_before_the_factor():
+    # V h / L = 5 * 0.005 / 0.001 = 25 scale lengths per sample: Van Loan's subtraction of
+    # e^25-sized numbers left a variance off by orders of magnitude (e^500: infinities).
+    d = Dryden(sigma=(1.0, 1.0, 1.0), length=(1e-3, 10.0, 10.0))
+    with pytest.raises(ConfigError) as err:
+        discretize(d, 5.0, 0.005)
+    message = str(err.value)
+    for word in ("'length' u [m] = 0.001", "V = 5 m/s", "h = 0.005 s", "25", "L >= 0.0025 m"):
+        assert word in message, message
+    assert "\n" not in message
+    discretize(d, 5.0, 0.002)  # V h / L = 10: accepted
+    # An axis without intensity is not discretized, so its length does not matter.
+    discretize(Dryden(sigma=(0.0, 1.0, 1.0), length=(1e-3, 10.0, 10.0)), 5.0, 0.005)
+    # Lengths derived from the altitude are named as such.
+    with pytest.raises(ConfigError, match=r"scale length L_w = 1\.524 m \(from 'altitude'"):
+        discretize(Dryden(wind_speed_20ft=5.0), 100.0, 1.0)
+
+
+def test_a_correlation_time_too_long_is_refused():
+    d = Dryden(sigma=(1.0, 1.0, 1.0), length=(1e6, 1.0, 1.0), airspeed_min=1e-3)
+    with pytest.raises(ConfigError, match=r"L / V = 1e\+09 s .* L <= 1e\+05 m"):
+        discretize(d, 0.0, 0.005)
+    discretize(d, 0.01, 0.005)  # L / V = 1e8 s: accepted
+
+
+def test_a_scenario_refuses_turbulence_its_step_cannot_discretize():
+    from quadeso.experiments import experiment_config
+    from quadeso.wind import Wind
+
+    wind = Wind(mean=(40.0, 0.0, 0.0),
+                turbulence=Dryden(sigma=(1.0, 1.0, 1.0), length=(5e-3, 10.0, 10.0)))
+    with pytest.raises(ConfigError, match=r"'length' u \[m\] = 0\.005 is too short"):
+        experiment_config("hover", "sf-eso", conditions="realistic", wind=wind)  # dt 2 ms
+
+
+def _reference_covariances(a, b, h):
+    """(e^{A h}, Qd, P) in 60-digit arithmetic: Van Loan's exponential and the Lyapunov
+    equation solved as a linear system."""
+    import mpmath as mp
+
+    with mp.workdps(60):
+        n = len(b)
+        am = mp.matrix(a.tolist())
+        bb = mp.matrix(b.tolist()) * mp.matrix(b.tolist()).T
+        big = mp.zeros(2 * n, 2 * n)
+        for i in range(n):
+            for j in range(n):
+                big[i, j] = -am[i, j] * h
+                big[i, n + j] = bb[i, j] * h
+                big[n + i, n + j] = am[j, i] * h
+        e = mp.expm(big)
+        phi = mp.matrix([[e[n + j, n + i] for j in range(n)] for i in range(n)])
+        q = phi * mp.matrix([[e[i, n + j] for j in range(n)] for i in range(n)])
+        kron = mp.zeros(n * n, n * n)
+        rhs = mp.matrix(n * n, 1)
+        for i in range(n):
+            for j in range(n):
+                rhs[i * n + j] = -bb[i, j]
+                for k in range(n):
+                    kron[i * n + j, k * n + j] += am[i, k]
+                    kron[i * n + j, i * n + k] += am[j, k]
+        p = mp.lu_solve(kron, rhs)
+        p = mp.matrix([[p[i * n + j] for j in range(n)] for i in range(n)])
+        return tuple(np.array(m.tolist(), dtype=float) for m in (phi, q, p))
+
+
+@pytest.mark.parametrize(("length", "airspeed", "h"), [
+    (1e-3, 1.0, 1e-2),    # shortest length, V h / L = 10
+    (1e-3, 1e3, 1e-5),    # correlation time 1 us, V h / L = 10
+    (10.0, 10.0, 10.0),   # V h / L = 10 at a long step
+    (1e6, 1e-2, 1e-3),    # correlation time 1e8 s, V h / L = 1e-11
+    (1e6, 1e-2, 1e7),     # correlation time 1e8 s, V h / L = 0.1
+])
+def test_the_accepted_range_is_discretized_accurately(length, airspeed, h):
+    """At the edges of the accepted range (and at sigma = SIGMA_MAX) every covariance agrees
+    with a 60-digit computation to 1e-7 of its scale."""
+    from quadeso.turbulence import SIGMA_MAX
+
+    d = Dryden(sigma=(SIGMA_MAX,) * 3, length=(length,) * 3, airspeed_min=1e-3)
+    f = discretize(d, airspeed, h)
+    a, b, _ = state_space(d, airspeed)
+    for axis, n in enumerate((1, 2, 2)):
+        phi, q, p = _reference_covariances(a[axis, :n, :n], b[axis, :n], h)
+        got_q = (f.chol[axis] @ f.chol[axis].T)[:n, :n]
+        got_p = (f.p0chol[axis] @ f.p0chol[axis].T)[:n, :n]
+        for got, want in ((got_q, q), (got_p, p)):
+            scale = np.sqrt(np.outer(np.diag(want), np.diag(want)))
+            assert np.all(np.abs(got - want) <= 1e-7 * scale), (axis, got, want)
+        np.testing.assert_allclose(f.ad[axis, :n, :n], phi, rtol=0,
+                                   atol=1e-7 * np.abs(phi).max())
+        assert got_p[0, 0] == pytest.approx(SIGMA_MAX**2, rel=1e-7)  # the gust's variance

@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from quadeso.errors import ConfigError
+from quadeso.errors import ConfigError, Interrupted
 from quadeso.scenario import Scenario
+from quadeso.validation import check_positive
 
 RANKED_METRICS = ("iae", "ise", "itae", "rms", "max_abs")
 """Metrics of :class:`quadeso.result.Metrics` the comparison ranks (summed over x, y, z)."""
@@ -37,10 +38,17 @@ DEFAULT_CONTROLLERS: tuple[str, ...] | None = None
 
 @dataclass(frozen=True, slots=True)
 class Case:
-    """One scenario the controllers are compared on: a name and how to build each run."""
+    """One scenario the controllers are compared on: a name and how to build each run.
+
+    ``base`` and ``omega_q``: for a case made by :func:`with_bandwidth`, the case before the
+    bandwidth was set and that bandwidth [rad/s] (so that :func:`plan` tells a refusal of
+    the case itself from a refusal of the bandwidth).
+    """
 
     name: str
     build: Callable[[str], Scenario]
+    base: Case | None = None
+    omega_q: float | None = None
 
 
 def _experiment_case(name: str) -> Case:
@@ -75,23 +83,29 @@ def with_bandwidth(case: Case, omega_q: float) -> Case:
     """``case`` with observer bandwidth ``omega_q`` [rad/s] for every controller that runs one.
 
     The ESO's omega_q or the LDO's lambda: the translational bandwidth is set, and the yaw
-    observer, if any, keeps its own.
+    observer, if any, keeps its own.  ``omega_q`` must be a finite number > 0.
     """
+    omega_q = check_positive("omega_q", omega_q, unit="rad/s")
+
     def build(controller: str) -> Scenario:
         sc = case.build(controller)
         if sc.estimator is None:
             return sc
         return replace(sc, estimator=replace(sc.estimator, omega_q=omega_q))
 
-    return Case(case.name, build)
+    return Case(case.name, build, base=case, omega_q=omega_q)
 
 
 def cases_of(names: Sequence[str], omega_q: float | None = None) -> list[Case]:
     """Cases from names (:data:`BUILTIN_CASES` style) or paths of scenario files (.toml).
 
     ``omega_q`` [rad/s]: the ESO bandwidth of every controller that runs one (default: each
-    case's own).
+    case's own; else a finite number > 0).
     """
+    if omega_q is not None:
+        omega_q = check_positive("omega_q", omega_q, unit="rad/s")
+    if isinstance(names, str | bytes):
+        raise ConfigError(f"cases must be a list of names or paths, got {names!r}")
     cases = []
     for name in names:
         if str(name).endswith(".toml"):
@@ -144,7 +158,13 @@ def plan(controllers: Sequence[str], cases: Sequence[Case],
     planned without a scenario, with the refusal as its reason (a controller that cannot run
     under a case's conditions, such as the LDO, which needs the true state, under noisy
     sensors).  If nothing can run at all, the first refusal is raised.
+
+    Always raised, before any scenario is built: an unknown controller name.  Always raised
+    too: a refusal caused by the bandwidth of :func:`with_bandwidth` (a run the case itself
+    can build, which its ``omega_q`` makes invalid): that is a bad input, not a controller
+    that cannot run the case.
     """
+    check_controllers(controllers)
     out = []
     first: ConfigError | None = None
     for case in cases:
@@ -152,6 +172,9 @@ def plan(controllers: Sequence[str], cases: Sequence[Case],
             try:
                 out.append(Planned(case.name, c, case.build(c)))
             except ConfigError as err:
+                bandwidth = _bandwidth_refusal(case, c, err)
+                if bandwidth is not None:
+                    raise bandwidth from err
                 if not skip_refused:
                     raise
                 first = first or err
@@ -159,6 +182,36 @@ def plan(controllers: Sequence[str], cases: Sequence[Case],
     if first is not None and all(p.scenario is None for p in out):
         raise first
     return out
+
+
+def check_controllers(controllers: Sequence[str]) -> None:
+    """ConfigError naming every unknown controller and the registered ones."""
+    from quadeso.blocks.control import CONTROLLERS
+
+    if isinstance(controllers, str | bytes):
+        raise ConfigError(f"controllers must be a list of names, got {controllers!r}")
+    unknown = [c for c in controllers if not isinstance(c, str) or c not in CONTROLLERS]
+    if unknown:
+        raise ConfigError(f"unknown controller {', '.join(map(repr, unknown))}; known: "
+                          f"{', '.join(CONTROLLERS)}")
+
+
+def _bandwidth_refusal(case: Case, controller: str, err: ConfigError) -> ConfigError | None:
+    """The error to raise when ``err`` comes from a bandwidth of :func:`with_bandwidth`.
+
+    None when the case without any bandwidth refuses the run too (the case's own refusal).
+    """
+    if case.base is None:
+        return None
+    root = case
+    while root.base is not None:
+        root = root.base
+    try:
+        root.build(controller)
+    except ConfigError:
+        return None
+    return ConfigError(f"observer bandwidth omega_q = {case.omega_q:g} rad/s is refused for "
+                       f"{controller} on {case.name}: {err}")
 
 
 def _not_applicable_row(p: Planned) -> dict:
@@ -176,17 +229,25 @@ def run_comparison(planned: Sequence[Planned], on_run: Callable[[dict], None] | 
 
     ``planned`` comes from :func:`plan`; a run without a scenario gives a row of status
     :data:`NOT_APPLICABLE` with its reason as the message.  ``on_run(row)`` is called after
-    each run, ``keep(case, controller, result)`` with each result (for figures).
+    each run, ``keep(case, controller, result)`` with each result (for figures).  Ctrl-C
+    raises :class:`quadeso.errors.Interrupted` with the rows of the runs that finished.
     """
     from quadeso.simulate import simulate
 
+    # Every name is checked, and every row without a run made, before the first run.
+    check_controllers([p.controller for p in planned])
+    not_applicable = {id(p): _not_applicable_row(p) for p in planned if p.scenario is None}
     rows = []
     for p in planned:
         if p.scenario is None:
-            rows.append(_not_applicable_row(p))
+            rows.append(not_applicable[id(p)])
             continue
         case, controller = p.case, p.controller
-        r = simulate(p.scenario)
+        try:
+            r = simulate(p.scenario)
+        except Interrupted:
+            # Ctrl-C: the rows of the runs that finished, for the caller to print and write.
+            raise Interrupted(f"interrupted during {case}/{controller}", rows) from None
         row = {"case": case, "controller": controller, "label": r.label,
                "status": r.status.value, "message": r.message, "t_stop": r.t_stop,
                "metrics": r.metrics.as_dict(), **_extra(r)}
@@ -198,8 +259,23 @@ def run_comparison(planned: Sequence[Planned], on_run: Callable[[dict], None] | 
     return rows
 
 
+def check_metrics(metrics: Sequence[str]) -> None:
+    """ConfigError unless ``metrics`` is a non-empty list of known metric names."""
+    known = RANKED_METRICS + EXTRA_METRICS
+    if isinstance(metrics, str | bytes):
+        raise ConfigError(f"metrics must be a list of names, got {metrics!r}; known: "
+                          f"{', '.join(known)}")
+    if len(metrics) == 0:
+        raise ConfigError(f"need at least one metric; known: {', '.join(known)}")
+    unknown = [m for m in metrics if not isinstance(m, str) or m not in known]
+    if unknown:
+        raise ConfigError(f"unknown metric {', '.join(map(repr, unknown))}; known: "
+                          f"{', '.join(known)}")
+
+
 def score(row: dict, metric: str) -> float:
     """The ranked value of ``metric`` for a row: the x + y + z sum, or an extra metric."""
+    check_metrics([metric])
     if row["status"] != "ok":
         return math.inf
     if metric in EXTRA_METRICS:
@@ -212,7 +288,14 @@ def ranking(rows: Sequence[dict], case: str, metric: str) -> list[tuple[int, dic
     """(rank, row) of one case, best first; failed runs last, all with the same rank.
 
     Rows of controllers that cannot run the case come after them (and count in no rank).
+    ``metric``: one of :data:`RANKED_METRICS` and :data:`EXTRA_METRICS` (else ConfigError);
+    ``case``: the case of at least one row (else ConfigError).
     """
+    check_metrics([metric])
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    if case not in cases:
+        raise ConfigError(f"no row of case {case!r}; the rows' cases: "
+                          f"{', '.join(map(str, cases)) or 'none'}")
     mine = sorted((r for r in rows if r["case"] == case),
                   key=lambda r: (r["status"] == NOT_APPLICABLE, score(r, metric)))
     runs = sum(r["status"] != NOT_APPLICABLE for r in mine)
@@ -224,6 +307,7 @@ def ranking(rows: Sequence[dict], case: str, metric: str) -> list[tuple[int, dic
 
 def format_ranking(rows: Sequence[dict], metrics: Sequence[str] = ("iae",)) -> str:
     """Markdown: per case, the controllers ranked by the first metric, with the others."""
+    check_metrics(metrics)
     lines = []
     for case in dict.fromkeys(r["case"] for r in rows):
         head = " | ".join(f"{m} (x+y+z)" if m in RANKED_METRICS else m for m in metrics)
@@ -265,4 +349,5 @@ def flat_rows(rows: Sequence[dict]) -> tuple[list[str], list[list]]:
 
 
 __all__ = ["BUILTIN_CASES", "NOT_APPLICABLE", "RANKED_METRICS", "Case", "Planned", "cases_of",
-           "flat_rows", "format_ranking", "plan", "ranking", "run_comparison", "score"]
+           "check_controllers", "check_metrics", "flat_rows", "format_ranking", "plan",
+           "ranking", "run_comparison", "score", "with_bandwidth"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import math
 import numbers
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -103,8 +104,61 @@ class StateFeedbackGains:
         return cls.from_k([place_chain(translational, 4)] * 3 + [place_chain(yaw, 2)])
 
 
+PLACEMENT_RTOL = 1e-2
+"""Largest relative distance between a desired pole and the pole its gains give back (the
+eigenvalues of A - B K): a pole of multiplicity 4 comes back within about eps^(1/4) = 1e-4 of
+itself, poles that double precision cannot place are off by 100 % and more."""
+
+GAIN_RTOL = 1e-4
+"""Largest relative error of a placed gain against the coefficient of prod(s - p) it equals
+(the closed-loop polynomial of the integrator chain is s^n + K[n-1] s^(n-1) + ... + K[0])."""
+
+
+def _show_poles(poles: np.ndarray) -> str:
+    """The poles as one line: real ones as reals, complex ones as a+bj, 4 significant digits."""
+    def one(p: complex) -> str:
+        if p.imag == 0:
+            return f"{p.real:.4g}"
+        return f"{p.real:.4g}{p.imag:+.4g}j"
+
+    return "[" + ", ".join(one(complex(p)) for p in poles) + "]"
+
+
+def _unpaired(poles: np.ndarray) -> list[complex]:
+    """The complex poles whose conjugate is not among ``poles`` (with multiplicity)."""
+    rest = [complex(p) for p in poles if p.imag != 0]
+    unpaired = []
+    while rest:
+        p = rest.pop(0)
+        if rest:
+            dist = [abs(q - p.conjugate()) for q in rest]
+            j = int(np.argmin(dist))
+            if dist[j] <= 1e-9 * abs(p):
+                rest.pop(j)
+                continue
+        unpaired.append(p)
+    return unpaired
+
+
+def _mismatch(got: np.ndarray, want: np.ndarray) -> float:
+    """Largest relative distance between ``want`` and ``got`` paired one to one (best pairing)."""
+    from scipy.optimize import linear_sum_assignment
+
+    cost = np.abs(got[None, :] - want[:, None]) / np.abs(want[:, None])
+    rows, cols = linear_sum_assignment(cost)
+    return float(cost[rows, cols].max())
+
+
 def place_chain(poles: Sequence[complex], order: int) -> tuple[float, ...]:
-    """Feedback gain that gives the integrator chain of ``order`` the closed-loop ``poles``."""
+    """Feedback gain that gives the integrator chain of ``order`` the closed-loop ``poles``.
+
+    ConfigError, naming the poles and the reason, unless ``order`` numbers are given that are
+    finite, in the open left half-plane, closed under conjugation (a real gain places a
+    complex pole only with its conjugate), and placeable in double precision: python-control's
+    gains must be finite, equal the coefficients of prod(s - p) to :data:`GAIN_RTOL` and give
+    back each pole to :data:`PLACEMENT_RTOL` (poles whose magnitudes span many decades, such
+    as -1e50 with -2, are not).
+    """
     if isinstance(poles, str | bytes) or not _is_sequence(poles) or any(
             isinstance(p, bool | str | bytes) for p in poles):
         raise ConfigError(f"need {order} poles (numbers) for an axis of relative degree "
@@ -121,12 +175,48 @@ def place_chain(poles: Sequence[complex], order: int) -> tuple[float, ...]:
         raise ConfigError(f"desired poles {poles.tolist()} must be finite numbers")
     if np.max(poles.real) >= 0:
         raise ConfigError(f"desired poles {poles.tolist()} are not all in the open left half-plane")
+    unpaired = _unpaired(poles)
+    if unpaired:
+        raise ConfigError(f"desired poles {_show_poles(poles)} are not closed under "
+                          f"conjugation: {_show_poles(np.array(unpaired))} lack their "
+                          f"conjugates, and a real gain places a complex pole only with its "
+                          f"conjugate")
     import control  # imported here: it takes about 1 s, and only pole placement needs it
 
     a, b = integrator_chain(order)
-    repeated = len(np.unique(np.round(poles, 12))) < order
-    k = control.acker(a, b, poles) if repeated else control.place(a, b, poles)
-    return tuple(float(v) for v in np.asarray(k).ravel())
+    size = np.abs(poles)
+    magnitudes = (f"magnitudes {size.min():.3g} to {size.max():.3g}" if size.max() > size.min()
+                  else f"magnitude {size.min():.3g}")
+    cannot = (f"desired poles {_show_poles(poles)} cannot be placed in double precision "
+              f"({magnitudes} rad/s)")
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        repeated = len(np.unique(np.round(poles, 12))) < order
+        try:
+            k = control.acker(a, b, poles) if repeated else control.place(a, b, poles)
+        except (ValueError, ArithmeticError) as err:  # numpy's LinAlgError is a ValueError
+            reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+            raise ConfigError(f"{cannot}: python-control refuses them: {reason}") from None
+        # The poles are closed under conjugation: the gains are real up to rounding.
+        k = np.real(np.asarray(k, dtype=complex).ravel())
+        if not np.isfinite(k).all():
+            raise ConfigError(f"{cannot}: python-control's gains {_show_poles(k)} are not "
+                              f"finite")
+        # All poles in the left half-plane: every coefficient of prod(s - p) is > 0.
+        want = np.real(np.poly(poles))[:0:-1]  # K[0] ... K[n-1]
+        if not (np.isfinite(want).all() and (want > 0).all()):
+            raise ConfigError(f"{cannot}: the coefficients of prod(s - p) {_show_poles(want)}, "
+                              f"which are the gains, under- or overflow")
+        gain_error = float(np.max(np.abs(k - want) / want))
+        if gain_error > GAIN_RTOL:
+            raise ConfigError(f"{cannot}: python-control's gains {_show_poles(k)} differ by "
+                              f"{gain_error:.2g} (relative) from the coefficients of "
+                              f"prod(s - p) {_show_poles(want)}")
+        back = closed_loop_poles(k)
+        if not np.isfinite(back).all() or _mismatch(back, poles) > PLACEMENT_RTOL:
+            raise ConfigError(f"{cannot}: their gains {_show_poles(k)} give back the "
+                              f"closed-loop poles {_show_poles(back)}")
+    return tuple(float(v) for v in k)
 
 
 def rk4_amplification(h_lambda: np.ndarray) -> np.ndarray:
@@ -136,8 +226,17 @@ def rk4_amplification(h_lambda: np.ndarray) -> np.ndarray:
 
 
 def closed_loop_poles(k: Sequence[float]) -> np.ndarray:
-    """Eigenvalues of A - B K for the integrator chain of len(k)."""
-    return _closed_loop_poles(tuple(float(v) for v in k)).copy()
+    """Eigenvalues of A - B K for the integrator chain of len(k).
+
+    ConfigError unless ``k`` is one or more finite numbers.
+    """
+    try:
+        gains = tuple(float(v) for v in k)
+    except (TypeError, ValueError):
+        raise ConfigError(f"gains K must be numbers, got {show(k)}") from None
+    if not gains or not all(math.isfinite(v) for v in gains):
+        raise ConfigError(f"gains K must be one or more finite numbers, got {list(gains)}")
+    return _closed_loop_poles(gains).copy()
 
 
 @functools.lru_cache(maxsize=1024)

@@ -28,6 +28,20 @@ class OutputError(QuadesoError, OSError):
     """An output folder or file cannot be used or written; the message names the path."""
 
 
+class EvaluationBudgetError(QuadesoError, RuntimeError):
+    """solve_ivp used its budget of right-hand-side evaluations before the end of the run.
+
+    The message says how far it got, the budget and the alternatives (the compiled engine,
+    a larger ``max_evaluations``); :attr:`partial` is the result up to there (its status is
+    ``interrupted``, its message the budget's), :attr:`evaluations` the count made.
+    """
+
+    def __init__(self, message: str, partial: object, evaluations: int) -> None:
+        super().__init__(message)
+        self.partial = partial
+        self.evaluations = evaluations
+
+
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C stopped a simulation, a batch or a table of runs.
 

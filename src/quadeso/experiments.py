@@ -86,6 +86,7 @@ READINGS: dict[str, Reading] = {r.name: r for r in (
 """Named readings; 'paper' is the default of every command."""
 
 DEFAULT_READING = "paper"
+_ESO_DEFAULT = EsoSettings()
 
 
 def reading_of(name: str) -> Reading:
@@ -111,6 +112,12 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
     :data:`quadeso.blocks.control.CONTROLLERS`), ``feedback``, ``entry``, ``eso_init``,
     ``eso_multirate`` (:class:`quadeso.blocks.estimation.MultiRate`), or fields of
     :class:`quadeso.scenario.Scenario`; they take precedence over both presets.
+    An ESO passed in (``eso=EsoSettings(...)`` or ``estimator=``) keeps its ``init`` and
+    ``multirate`` and a disturbance passed in keeps its ``entry`` when they differ from the
+    field's default: the reading and the conditions set only the fields left at their
+    defaults, and the keyword ``eso_init``, ``eso_multirate`` or ``entry`` given with an object
+    that says otherwise is refused (ConfigError).  To have a default value under a preset
+    that changes it (e.g. multirate ``hold`` under ``realistic``), pass the keyword.
     ``estimator_changes`` sets fields of whichever estimator the run has (``omega_q`` and
     ``discretization`` of the ESO or the LDO, ``init`` of the ESO), before the scenario is
     checked; a run without an estimator, or whose estimator lacks such a field, raises
@@ -150,16 +157,27 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
             raise ConfigError(f"estimator must be an EstimatorSettings (EsoSettings, "
                               f"LdoSettings) or None, got {show(estimator)}")
     if isinstance(estimator, EsoSettings):
-        estimator = replace(estimator, init=eso_init)
-        if multirate is not None:
-            estimator = replace(estimator, multirate=multirate)
+        estimator = replace(
+            estimator,
+            init=_honoured("eso_init", "the ESO's init", estimator.init, eso_init,
+                           "eso_init" in overrides, _ESO_DEFAULT.init),
+            multirate=_honoured("eso_multirate", "the ESO's multirate", estimator.multirate,
+                                multirate, "eso_multirate" in overrides,
+                                _ESO_DEFAULT.multirate))
     elif estimator is not None:
         given = [k for k in ("eso_init", "eso_multirate") if k in overrides]
         if given:
             raise ConfigError(f"{given[0]} is an option of the ESO; {controller} runs an "
                               f"{estimator.LABEL}")
     if estimator_changes:
-        estimator = _changed_estimator(estimator, dict(estimator_changes), ctrl.label)
+        changes = dict(estimator_changes)
+        if "eso_init" in overrides and "init" in changes and isinstance(estimator, EsoSettings):
+            wanted = check_enum("estimator_changes init", changes["init"], EsoInit)
+            if wanted is not estimator.init:
+                raise ConfigError(f"eso_init = {estimator.init.value!r} and estimator_changes "
+                                  f"init = {wanted.value!r} both set the ESO's initial state; "
+                                  f"give one of them")
+        estimator = _changed_estimator(estimator, changes, ctrl.label)
     settings.setdefault("reference", hover_reference() if experiment is Experiment.HOVER
                         else circle_reference())
     disturbance = settings.pop("disturbance", None)
@@ -168,8 +186,31 @@ def experiment_config(experiment: Experiment | str, controller: str = "sf-eso", 
     elif not isinstance(disturbance, Disturbance):
         raise ConfigError(f"disturbance must be a Disturbance (e.g. paper_disturbance(), "
                           f"no_disturbance()) or None for the paper's, got {show(disturbance)}")
-    settings["disturbance"] = replace(disturbance, entry=entry)
+    settings["disturbance"] = replace(disturbance, entry=_honoured(
+        "entry", "the disturbance's entry", disturbance.entry, entry, "entry" in overrides,
+        DisturbanceEntry.FORCE))
     return Scenario(controller=ctrl, estimator=estimator, **settings)
+
+
+def _honoured(keyword: str, what: str, given: Any, value: Any, explicit: bool,
+              default: Any) -> Any:
+    """The value of a setting that both a passed object and a keyword (or a preset) give.
+
+    ``given`` is the object's own field (an ``EsoSettings``' init, a ``Disturbance``'s entry)
+    and ``default`` that field's default; ``value`` is the keyword ``keyword``'s (None: not
+    set) and ``explicit`` whether the caller passed that keyword (otherwise it came from the
+    reading or the conditions).  A field the caller set away from its default is the caller's:
+    a preset does not replace it, and a keyword that says otherwise is refused.  A field at its
+    default takes the keyword's or the preset's value (the reading's ESO init for the default
+    ESO, the reading's entry for the paper's disturbance).
+    """
+    if value is None or given == value or given == default:
+        return given if value is None else value
+    if explicit:
+        raise ConfigError(f"{keyword} = {value.value!r} contradicts {what} {given.value!r} "
+                          f"of the object passed in; give one of them (or the same value in "
+                          f"both)")
+    return given
 
 
 def _changed_estimator(estimator: EstimatorSettings | None, changes: dict[str, Any],

@@ -13,9 +13,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadeso.blocks.metrics import metric_values
+from quadeso.errors import ConfigError
 from quadeso.scenario import Scenario
 from quadeso.states import AXES, RELATIVE_DEGREE
 from quadeso.status import Status, status_of
+from quadeso.validation import is_whole, show
 
 DISTURBANCE_SIGNALS = ("force_x", "force_y", "force_z", "torque_phi", "torque_theta",
                        "torque_psi")
@@ -27,6 +29,10 @@ __all__ = ["Metrics", "SignalTable", "SimulationResult", "Status", "status_of"]
 @dataclass(frozen=True)
 class SignalTable:
     """Named columns of equal length: ``table["plant.x"]`` is one (n,) series.
+
+    Columns are looked up by name only: ``table[name]`` one, ``table.columns(names)``
+    several, ``table.block("plant")`` every column of a block (:attr:`blocks` lists them);
+    ``table.data`` is the whole array, its columns in the order of ``names``.
 
     Attributes
     ----------
@@ -45,26 +51,49 @@ class SignalTable:
         object.__setattr__(self, "_index", {n: i for i, n in enumerate(self.names)})
 
     def __getitem__(self, name: str) -> np.ndarray:
-        try:
-            return self.data[:, self._index[name]]
-        except KeyError:
-            raise KeyError(f"no signal {name!r}; known: {', '.join(self.names)}") from None
+        if not isinstance(name, str):
+            raise TypeError(f"signals are looked up by name, not by {type(name).__name__} "
+                            f"{show(name)}: table['plant.x'] is one column, "
+                            f"table.columns([...]) several, table.block('plant') a block's, "
+                            f"table.data the (n, {len(self.names)}) array (columns in "
+                            f"table.names' order)")
+        return self.data[:, self._column(name)]
 
-    def __contains__(self, name: str) -> bool:
-        return name in self._index
+    def __contains__(self, name: object) -> bool:
+        return isinstance(name, str) and name in self._index
+
+    def _column(self, name: str) -> int:
+        try:
+            return self._index[name]
+        except (KeyError, TypeError):
+            raise KeyError(f"no signal {show(name)}; known: {', '.join(self.names)}") from None
+
+    @property
+    def blocks(self) -> tuple[str, ...]:
+        """The blocks that have columns, in the order they first appear (``plant``, ...)."""
+        return tuple(dict.fromkeys(n.partition(".")[0] for n in self.names))
 
     def columns(self, names: list[str] | tuple[str, ...]) -> np.ndarray:
         """The named columns side by side, (n, len(names))."""
-        return self.data[:, [self._index[n] for n in names]]
+        if isinstance(names, str) or not hasattr(names, "__iter__"):
+            raise TypeError(f"columns takes a list of signal names, got {show(names)} (one "
+                            f"column: table[name])")
+        return self.data[:, [self._column(n) for n in names]]
 
     def block(self, prefix: str) -> tuple[list[str], np.ndarray]:
-        """(names, (n, k) data) of every column whose name starts with ``prefix + '.'``."""
+        """(names, (n, k) data) of every column whose name starts with ``prefix + '.'``.
+
+        Raises KeyError naming the table's blocks for a ``prefix`` that is none of them.
+        """
+        if prefix not in self.blocks:
+            raise KeyError(f"no block {show(prefix)}; the table's blocks: "
+                           f"{', '.join(self.blocks)}")
         names = [n for n in self.names if n.startswith(prefix + ".")]
         return names, self.columns(names)
 
     def unit(self, name: str) -> str:
         """Unit of one column."""
-        return self.units[self._index[name]]
+        return self.units[self._column(name)]
 
 
 Layout = list[tuple[str, str, str, int]]
@@ -231,16 +260,32 @@ class SimulationResult:
                                   sig["control.xi"], sig["control.u1_ddot"], self.u,
                                   dist[:, :3], dist[:, 3:], self.v)
 
-    def eso_states(self, axis: int) -> np.ndarray:
+    def eso_states(self, axis: int | str) -> np.ndarray:
         """ESO state of one axis (n, order): estimates of [q, q', ..., d, d', ...].
 
-        (n, 0) for an estimator that estimates no outputs (the LDO).
+        ``axis`` is 0..3 or its name, one of :data:`quadeso.states.AXES` (x, y, z, psi).
+        (n, 0) for an estimator that estimates no outputs (the LDO) and for an axis without
+        an ESO.  ConfigError for any other ``axis``.
         """
+        j = _axis_index(axis)
         est = self.scenario.estimator
-        order = est.axis(axis)[0] if est is not None and est.estimates_outputs else 0
-        a = AXES[axis]
+        order = est.axis(j)[0] if est is not None and est.estimates_outputs else 0
+        a = AXES[j]
         return self.signals.columns([f"estimation.{a}_{i}" for i in range(order)])
 
-    def eso_output_estimates(self, axis: int) -> np.ndarray:
+    def eso_output_estimates(self, axis: int | str) -> np.ndarray:
         """ESO estimates of the axis's output and its derivatives (n, relative degree)."""
-        return self.eso_states(axis)[:, :RELATIVE_DEGREE[axis]]
+        j = _axis_index(axis)
+        return self.eso_states(j)[:, :RELATIVE_DEGREE[j]]
+
+
+def _axis_index(axis: object) -> int:
+    """0..3 for an axis given by its index or its name; ConfigError naming the valid ones."""
+    valid = ", ".join(f"{j} ({a})" for j, a in enumerate(AXES))
+    if isinstance(axis, str):
+        if axis in AXES:
+            return AXES.index(axis)
+    elif is_whole(axis) and 0 <= int(axis) < len(AXES):
+        return int(axis)
+    raise ConfigError(f"axis must be one of {valid}, given by index or name, got "
+                      f"{show(axis)}")

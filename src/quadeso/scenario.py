@@ -33,12 +33,14 @@ from quadeso.errors import ConfigError
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
 from quadeso.references import Reference, hover_reference
 from quadeso.sensors import Sensors
+from quadeso.turbulence import check_discretizable
 from quadeso.validation import (
     check_enum,
     check_finite,
     check_int,
     check_nonnegative,
     check_positive,
+    decimal_float,
 )
 from quadeso.wind import Wind
 
@@ -142,8 +144,18 @@ MAX_STEPS = 10**12
 """Most RK4 steps one run may take (about a week of compiled loop on one core)."""
 
 
+def _exact(x: float) -> str:
+    """``x`` as ``:g`` writes it when that is ``x``, else with every digit it needs."""
+    short = f"{x:g}"
+    return short if float(short) == x else repr(float(x))
+
+
 def whole_steps(duration: float, dt: float, what: str = "duration") -> int:
-    """Duration / dt as an int; ConfigError unless it is a whole number in 1..MAX_STEPS."""
+    """Duration / dt as an int; ConfigError unless it is a whole number in 1..MAX_STEPS.
+
+    Messages write dt, the duration and the number of steps with all the digits that tell
+    them apart, so a step a little off a divisor is not shown as the divisor itself.
+    """
     n = duration / dt
     if math.isfinite(n) and n > MAX_STEPS:
         raise ConfigError(f"{what} = {duration:g} s at dt = {dt:g} s is {n:.3g} steps, more than "
@@ -157,9 +169,9 @@ def whole_steps(duration: float, dt: float, what: str = "duration") -> int:
                           f"of steps")
     if abs(n - round(n)) > 1e-9 * max(1.0, n):
         raise ConfigError(
-            f"dt = {dt:g} s does not divide {what} = {duration:g} s ({n:.6g} steps); a "
-            f"partial last step would add error of its own. Use e.g. "
-            f"dt = {duration / max(1, math.ceil(n)):.10g} s")
+            f"dt = {_exact(dt)} s does not divide {what} = {_exact(duration)} s "
+            f"({n:.12g} steps); a partial last step would add error of its own. Use e.g. "
+            f"dt = {duration / max(1, round(n)):.10g} s")
     return round(n)
 
 
@@ -315,8 +327,12 @@ class Scenario:
     def validate(self) -> None:
         """Raise :class:`ConfigError` naming the first problem found."""
         # Numbers are stored as Python floats and ints (numpy scalars are welcome).
-        object.__setattr__(self, "duration", check_positive("duration", self.duration, unit="s"))
-        object.__setattr__(self, "dt", check_positive("dt", self.dt, unit="s"))
+        # A float32 or float16 step, duration or rate stands for its shortest decimal (the
+        # value numpy prints, at the caller's precision), so np.float32(0.005) divides 50 s.
+        object.__setattr__(self, "duration", check_positive("duration",
+                                                            decimal_float(self.duration),
+                                                            unit="s"))
+        object.__setattr__(self, "dt", check_positive("dt", decimal_float(self.dt), unit="s"))
         whole_steps(self.duration, self.dt)
         object.__setattr__(self, "record_every", check_int("record_every", self.record_every,
                                                            minimum=1))
@@ -329,13 +345,14 @@ class Scenario:
             if self.control_rate is None:
                 raise ConfigError("sampled execution needs a control_rate [Hz]")
             object.__setattr__(self, "control_rate", check_positive(
-                "control_rate", self.control_rate, unit="Hz"))
+                "control_rate", decimal_float(self.control_rate), unit="Hz"))
             period = 1.0 / self.control_rate
             n = period / self.dt
             if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 1:
                 raise ConfigError(
-                    f"control period 1/{self.control_rate:g} Hz = {period:g} s is not a whole "
-                    f"number of plant steps dt = {self.dt:g} s ({n:.6g}); choose dt = period/k")
+                    f"control period 1/{_exact(self.control_rate)} Hz = {_exact(period)} s is "
+                    f"not a whole number of plant steps dt = {_exact(self.dt)} s ({n:.12g}); "
+                    f"choose dt = period/k")
             samples = self.n_steps // round(n)
             if self.measurement_delay > samples:
                 raise ConfigError(f"measurement_delay = {self.measurement_delay} samples is "
@@ -347,6 +364,9 @@ class Scenario:
             if self.measurement_delay:
                 raise ConfigError("measurement_delay (in samples) needs sampled execution")
         object.__setattr__(self, "seed", check_int("seed", self.seed, minimum=0))
+        if self.wind is not None and self.wind.turbulence is not None:
+            # The turbulence is discretized at the RK4 step: refuse now what it cannot take.
+            check_discretizable(self.wind.turbulence, self.wind.speed, self.dt)
         if self.sensors is not None:
             if not self.sampled:
                 raise ConfigError("sensors sample the plant at the control rate: they need "

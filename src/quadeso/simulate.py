@@ -11,12 +11,12 @@ import numpy as np
 
 from quadeso import status as st
 from quadeso.compose import composition, pack, signal_layout
-from quadeso.errors import ConfigError, Interrupted
+from quadeso.errors import ConfigError, EvaluationBudgetError, Interrupted
 from quadeso.kernel.build import compile_lock, kernel_for
 from quadeso.result import SimulationResult, metrics_from_quadrature, signal_table
 from quadeso.scenario import Scenario
 from quadeso.status import Status, status_of
-from quadeso.validation import check_positive
+from quadeso.validation import check_int, check_positive
 from quadeso.watch import (
     ProgressBar,
     ProgressOption,
@@ -40,6 +40,14 @@ DEFAULT_IVP_METHOD = "DOP853"
 DEFAULT_IVP_RTOL = 1e-10
 IVP_MIN_RTOL = 1e-13
 DEFAULT_IVP_ATOL = 1e-10
+DEFAULT_IVP_MAX_EVALUATIONS = 2_000_000
+"""Most right-hand-side evaluations one solve_ivp run may make (``max_evaluations``).
+
+The paper's 50 s SF-ESO runs need 400,000 (hover) and 450,000 (circle), 15 s on a loaded
+2-core machine; a stiff loop (an ESO bandwidth in the hundreds of rad/s) needs millions per
+simulated second (at 500 rad/s: 1.5 million for the first second, 21 s), where the compiled
+RK4 engine takes a fraction of a second.  The budget stops such a run after about a minute
+(35,000 evaluations per second there), with a message naming the compiled engine."""
 DEFAULT_MEMORY_BUDGET = 2 * 1024**3
 """Largest recorded time series :func:`simulate` allocates [bytes] (2 GiB)."""
 
@@ -47,7 +55,8 @@ DEFAULT_MEMORY_BUDGET = 2 * 1024**3
 def simulate(scenario: Scenario, engine: Engine | str = Engine.COMPILED, *,
              progress: ProgressOption = None, memory_budget: float = DEFAULT_MEMORY_BUDGET,
              ivp_method: str = DEFAULT_IVP_METHOD, rtol: float = DEFAULT_IVP_RTOL,
-             atol: float = DEFAULT_IVP_ATOL) -> SimulationResult:
+             atol: float = DEFAULT_IVP_ATOL,
+             max_evaluations: int | None = DEFAULT_IVP_MAX_EVALUATIONS) -> SimulationResult:
     """Simulate ``scenario`` and return its :class:`SimulationResult`.
 
     The fixed-step engines store every ``scenario.record_every``-th RK4 grid point (none with
@@ -65,6 +74,19 @@ def simulate(scenario: Scenario, engine: Engine | str = Engine.COMPILED, *,
         A run whose recorded series would need more bytes is refused with ConfigError.
     ivp_method, rtol, atol
         solve_ivp's method (one of IVP_METHODS) and tolerances (rtol >= 1e-13, atol > 0).
+    max_evaluations : int or None
+        solve_ivp's budget of right-hand-side evaluations (default
+        :data:`DEFAULT_IVP_MAX_EVALUATIONS`; None: no limit).  A run that uses it up stops
+        and raises :class:`EvaluationBudgetError`, which holds the result so far.
+
+    Raises
+    ------
+    ConfigError
+        For a scenario, engine or option the run cannot take (before anything runs).
+    EvaluationBudgetError
+        When solve_ivp used ``max_evaluations`` before the end of the run.
+    quadeso.errors.Interrupted
+        On Ctrl-C.
     """
     engine, kernel = check_run(scenario, engine, memory_budget)
     if engine is Engine.SOLVE_IVP:
@@ -76,21 +98,45 @@ def simulate(scenario: Scenario, engine: Engine | str = Engine.COMPILED, *,
         if rtol < IVP_MIN_RTOL:
             raise ConfigError(f"rtol must be >= {IVP_MIN_RTOL:g} (solve_ivp works to about 100 "
                               f"machine epsilons), got {rtol:g}")
+        if max_evaluations is not None:
+            max_evaluations = check_int("max_evaluations", max_evaluations, minimum=1)
     progress = check_progress_option(progress)
     packed = pack(scenario, kernel)
     bar = ProgressBar(scenario.duration, f"simulate ({engine.value})", "s", progress)
     control = new_control(1)
+    budget = _Budget(max_evaluations)
     try:
         if engine is Engine.SOLVE_IVP:
             result = _simulate_ivp(scenario, kernel, packed, ivp_method, rtol, atol, control,
-                                   bar)
+                                   bar, budget)
         else:
             result = _simulate_fixed_step(scenario, kernel, packed, engine, control, bar)
     finally:
         bar.close()
+    if budget.exhausted:
+        raise EvaluationBudgetError(result.message, result, budget.used)
     if result.status is Status.INTERRUPTED:
         raise Interrupted(result.message, result)
     return result
+
+
+class _Budget:
+    """solve_ivp's right-hand-side evaluations: the most allowed (None: any) and those made."""
+
+    def __init__(self, most: int | None) -> None:
+        self.most, self.used, self.exhausted = most, 0, False
+
+    def spend(self) -> None:
+        self.used += 1
+        if self.most is not None and self.used >= self.most:
+            self.exhausted = True
+
+    def message(self, scenario: Scenario, t_stop: float) -> str:
+        return (f"stopped at t = {t_stop:.6g} s of {scenario.duration:g} s: solve_ivp used "
+                f"its budget of {self.most:,} right-hand-side evaluations (max_evaluations): "
+                f"its adaptive steps are too short for the run to end soon (a stiff loop); "
+                f"the compiled engine (fixed-step RK4, CLI --engine compiled) runs the same "
+                f"equations at a fixed cost per step, or raise max_evaluations")
 
 
 def check_run(scenario: Scenario, engine: Engine | str = Engine.COMPILED,
@@ -191,7 +237,7 @@ class _Stop(Exception):
 
 
 def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float, atol: float,
-                  control: np.ndarray, bar: ProgressBar) -> SimulationResult:
+                  control: np.ndarray, bar: ProgressBar, budget: _Budget) -> SimulationResult:
     args = packed.args()
     # Compile (or load from the cache) here, where Ctrl-C is received.
     with compile_lock(kernel):
@@ -205,7 +251,7 @@ def _simulate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float, 
         with np.errstate(all="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             return _integrate_ivp(scenario, kernel, packed, method, rtol, atol, control,
-                                  reached)
+                                  reached, budget)
 
     result, _ = run_watched(work, control, lambda: bar.update_to(reached[0]))
     return result
@@ -220,7 +266,8 @@ def _solution(sol, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float, atol: float,
-                   control: np.ndarray, reached: list[float]) -> SimulationResult:
+                   control: np.ndarray, reached: list[float],
+                   budget: _Budget) -> SimulationResult:
     from scipy.integrate import solve_ivp
 
     stop_at: list[float] = []
@@ -229,10 +276,11 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
         """Event that ends the integration at the step during which a stop was requested.
 
         Positive until then; afterwards ``t_mark - t`` with t_mark just below the time at
-        which the request was seen, so the root finder has a sign change on that step.
+        which the request was seen, so the root finder has a sign change on that step.  The
+        budget of evaluations running out is such a request too.
         """
         reached[0] = max(reached[0], t)
-        if control[0] and not stop_at:
+        if (control[0] or budget.exhausted) and not stop_at:
             stop_at.append(max(t * (1.0 - 1e-12), 5e-324))
         return stop_at[0] - t if stop_at else 1.0
 
@@ -242,6 +290,7 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
     sig_now, no_s = np.zeros(kernel.N_SIG), np.zeros(0)
 
     def fun(t: float, z: np.ndarray) -> np.ndarray:
+        budget.spend()
         code = kernel.P.divergence(z[:kernel.NP]) if np.isfinite(z).all() else st.NONFINITE
         if code != st.OK:  # stop at once, as the fixed-step engines do, not crawl on
             raise _Stop(code, t)
@@ -268,6 +317,7 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
         status, t_stop = status_of(stop.code), stop.t if math.isfinite(stop.t) else 0.0
         keep = grid[grid < stop.t]
         if keep.size >= 2:
+            budget.most = None  # the same steps again, up to the last grid point before
             sol = solve_ivp(fun, (0.0, keep[-1]), z0, method=method, t_eval=keep, rtol=rtol,
                             atol=atol, events=keep_going)
             z, t = _solution(sol, z0)
@@ -302,8 +352,13 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
     layout = signal_layout(kernel, importlib.import_module(scenario.controller.MODULE))
     table = signal_table(layout, z[keep_rows], np.zeros((len(t[keep_rows]), 0)),
                          sig[keep_rows])
+    message = status.message(t_stop)
+    if status is Status.INTERRUPTED and budget.exhausted and not control[0]:
+        message = budget.message(scenario, t_stop)
+    else:
+        budget.exhausted = False  # a Ctrl-C, or an end reached, is what the run says
     return SimulationResult(
         scenario=scenario, engine=Engine.SOLVE_IVP.value, t=t[keep_rows], signals=table,
         metrics=metrics_from_quadrature(z_end[kernel.OQ:kernel.OQ + kernel.NQ], max_err,
                                         t_stop if len(t) else 0.0),
-        status=status, t_stop=t_stop, message=status.message(t_stop))
+        status=status, t_stop=t_stop, message=message)

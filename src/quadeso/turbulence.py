@@ -68,6 +68,16 @@ from its first sample, and its samples are exact samples of the continuous proce
 sample period.  The per-step functions keep the state flat, 2 numbers per axis (state i of
 axis a at index 2 a + i); the u axis pads its single state with an identically zero second
 one.
+
+Range
+-----
+The exact discretization is computed in floating point, which bounds where it is right:
+intensities up to :data:`SIGMA_MAX`, scale lengths in :data:`LENGTH_RANGE`, at most
+:data:`STEPS_PER_LENGTH_MAX` scale lengths carried past per sample (V h / L) and a
+correlation time L / V of at most :data:`CORRELATION_TIME_MAX`.  Inside these the sampled
+covariances are right to 1e-8 relative; outside them :class:`Dryden` and :func:`discretize`
+refuse the value with a message naming it and the range, rather than hand scipy's factor a
+matrix of infinities (or, worse, return a variance off by orders of magnitude).
 """
 
 from __future__ import annotations
@@ -96,6 +106,28 @@ AXIS_STATES = (1, 2, 2)
 """Real states of the u, v, w forming filters."""
 AXES = "uvw"
 """Names of the gust components, in array order."""
+SIGMA_MAX = 100.0
+"""Largest intensity sigma [m/s] quadeso discretizes (the handbook's severe low-altitude
+turbulence, W20 = 45 kt, has sigma_u = 4.5 m/s at 10 ft).
+
+Van Loan's matrix exponential loses accuracy as sigma grows (sigma enters its off-diagonal
+block squared): at 100 m/s the sampled covariance is still right to 1e-8, at 1e4 m/s only
+to 1e-3, and from about 1e50 m/s the matrices overflow."""
+LENGTH_RANGE = (1e-3, 1e6)
+"""Range of the scale lengths L [m] quadeso accepts (the handbook's low-altitude lengths are
+1.5 to 305 m); where L meets the airspeed and the sample period see :data:`STEPS_PER_LENGTH_MAX`
+and :data:`CORRELATION_TIME_MAX`."""
+WIND_SPEED_20FT_MAX = 500.0
+"""Largest W20 [m/s]: it gives sigma_u of at most 0.1 W20 / 0.18523^0.4 = 0.196 W20, so that
+every derived intensity stays below :data:`SIGMA_MAX`."""
+STEPS_PER_LENGTH_MAX = 10.0
+"""Largest V h / L quadeso discretizes: the distance the frozen field moves in one sample over
+the scale length.  Van Loan's method subtracts numbers of size e^(V h / L): the sampled
+covariance is right to 1e-8 at V h / L = 10, to 1e-6 at 20, and wrong from about 30 on (a
+variance off by orders of magnitude), before the exponentials overflow."""
+CORRELATION_TIME_MAX = 1e8
+"""Largest L / V [s] quadeso discretizes: beyond it the stationary covariance (a Lyapunov
+equation with entries 1 and (V / L)^2) loses accuracy, and at 1e11 s comes out zero."""
 
 
 def _triple(name: str, value: object, unit: str, positive: bool) -> tuple[float, float, float]:
@@ -140,7 +172,10 @@ class Dryden:
     ------
     ConfigError
         For a value that is not a finite number of the allowed range; the message names the
-        field and its unit.
+        field, its unit and the range.  The ranges (``sigma`` <= :data:`SIGMA_MAX`,
+        ``length`` in :data:`LENGTH_RANGE`, ``wind_speed_20ft`` <=
+        :data:`WIND_SPEED_20FT_MAX`) are those over which :func:`discretize` is accurate;
+        it checks what depends on the airspeed and the sample period too.
     """
 
     altitude: float = 2.0
@@ -156,12 +191,32 @@ class Dryden:
                               f"low-altitude Dryden forms hold below 1000 ft, got "
                               f"{show(self.altitude)}")
         object.__setattr__(self, "altitude", altitude)
-        object.__setattr__(self, "wind_speed_20ft", check_nonnegative(
-            "Dryden 'wind_speed_20ft' [m/s]", self.wind_speed_20ft))
+        w20 = check_nonnegative("Dryden 'wind_speed_20ft' [m/s]", self.wind_speed_20ft)
+        if w20 > WIND_SPEED_20FT_MAX:
+            raise ConfigError(f"Dryden 'wind_speed_20ft' [m/s] must be <= "
+                              f"{WIND_SPEED_20FT_MAX:g} m/s (it sets sigma up to 0.196 W20, "
+                              f"and quadeso discretizes sigma up to {SIGMA_MAX:g} m/s), got "
+                              f"{show(self.wind_speed_20ft)}")
+        object.__setattr__(self, "wind_speed_20ft", w20)
         if self.sigma is not None:
-            object.__setattr__(self, "sigma", _triple("sigma", self.sigma, "m/s", False))
+            sigma = _triple("sigma", self.sigma, "m/s", False)
+            for axis, v in zip(AXES, sigma, strict=True):
+                if v > SIGMA_MAX:
+                    raise ConfigError(f"Dryden 'sigma' {axis} [m/s] must be between 0 and "
+                                      f"{SIGMA_MAX:g} m/s, the range quadeso discretizes "
+                                      f"accurately (severe turbulence has about 4.5 "
+                                      f"m/s), got {show(v)}")
+            object.__setattr__(self, "sigma", sigma)
         if self.length is not None:
-            object.__setattr__(self, "length", _triple("length", self.length, "m", True))
+            length = _triple("length", self.length, "m", True)
+            low, high = LENGTH_RANGE
+            for axis, v in zip(AXES, length, strict=True):
+                if not low <= v <= high:
+                    raise ConfigError(f"Dryden 'length' {axis} [m] must be between {low:g} "
+                                      f"and {high:g} m, the range quadeso discretizes (the "
+                                      f"handbook's low-altitude lengths are 1.5 to 305 m), "
+                                      f"got {show(v)}")
+            object.__setattr__(self, "length", length)
         object.__setattr__(self, "airspeed_min", check_positive("Dryden 'airspeed_min' [m/s]",
                                                                 self.airspeed_min))
 
@@ -334,6 +389,40 @@ class DrydenFilter:
     p0chol: np.ndarray
 
 
+def check_discretizable(d: Dryden, airspeed: float, h: float) -> None:
+    """ConfigError unless :func:`discretize` is accurate for ``d`` at ``airspeed`` and ``h``.
+
+    Every axis of nonzero intensity needs V h / L <= :data:`STEPS_PER_LENGTH_MAX` and
+    L / V <= :data:`CORRELATION_TIME_MAX` (V the floored airspeed [m/s], h the sample
+    period [s], L the axis's scale length [m]); the message names the length (the field
+    ``length`` or the value derived from the altitude), V, h and the lengths that work.
+    """
+    v = _airspeed(d, airspeed)
+    h = check_positive("turbulence sample period h [s]", h)
+    length, sigma = scales(d)
+    for axis, (el, s) in enumerate(zip(length, sigma, strict=True)):
+        if s <= 0.0:
+            continue
+        name = AXES[axis]
+        what = (f"Dryden 'length' {name} [m] = {el:g}" if d.length is not None else
+                f"Dryden scale length L_{name} = {el:.4g} m (from 'altitude' = "
+                f"{d.altitude:g} m)")
+        where = f"airspeed V = {v:g} m/s and sample period h = {h:g} s"
+        if v * h > STEPS_PER_LENGTH_MAX * el:
+            raise ConfigError(
+                f"{what} is too short for {where}: the frozen field moves V h / L = "
+                f"{v * h / el:.3g} scale lengths per sample, and quadeso's exact "
+                f"discretization is accurate up to {STEPS_PER_LENGTH_MAX:g}, i.e. for "
+                f"L >= {v * h / STEPS_PER_LENGTH_MAX:.3g} m here (or a shorter step, or a "
+                f"lower airspeed)")
+        if el > CORRELATION_TIME_MAX * v:
+            raise ConfigError(
+                f"{what} is too long for {where}: its correlation time L / V = "
+                f"{el / v:.3g} s is beyond the {CORRELATION_TIME_MAX:.0e} s quadeso "
+                f"discretizes accurately, i.e. L <= {CORRELATION_TIME_MAX * v:.3g} m here "
+                f"(or a higher 'airspeed_min')")
+
+
 def discretize(d: Dryden, airspeed: float, h: float) -> DrydenFilter:
     """Discretize the forming filters exactly at the sample period ``h``.
 
@@ -360,10 +449,15 @@ def discretize(d: Dryden, airspeed: float, h: float) -> DrydenFilter:
     Raises
     ------
     ConfigError
-        If ``airspeed`` is negative or ``h`` is not positive, or either is not finite.
+        If ``airspeed`` is negative or ``h`` is not positive, or either is not finite; or if
+        an axis of nonzero intensity is outside the range where the discretization is
+        accurate: V h / L > :data:`STEPS_PER_LENGTH_MAX` (a scale length too short for the
+        step) or L / V > :data:`CORRELATION_TIME_MAX`.  The message names the length, the
+        airspeed, the period and the range that works.
     """
     import scipy.linalg
     h = check_positive("turbulence sample period h [s]", h)
+    check_discretizable(d, airspeed, h)
     a, b, c = state_space(d, airspeed)
     ad = np.zeros((N_AXES, N_STATES, N_STATES))
     chol = np.zeros_like(ad)
@@ -505,10 +599,16 @@ def realize(filt: DrydenFilter, n: int, rng: np.random.Generator) -> np.ndarray:
 __all__ = [
     "AXES",
     "AXIS_STATES",
+    "CORRELATION_TIME_MAX",
     "FOOT",
+    "LENGTH_RANGE",
     "LOW_ALTITUDE_MAX",
+    "SIGMA_MAX",
+    "STEPS_PER_LENGTH_MAX",
+    "WIND_SPEED_20FT_MAX",
     "Dryden",
     "DrydenFilter",
+    "check_discretizable",
     "discretize",
     "dryden_advance",
     "dryden_output",

@@ -6,7 +6,7 @@ import math
 import numbers
 from collections.abc import Mapping, Sequence
 from enum import Enum
-from typing import TypeVar
+from typing import TypeGuard, TypeVar
 
 from quadeso.errors import ConfigError
 
@@ -96,13 +96,47 @@ def check_enum(name: str, value: object, enum: type[E]) -> E:
                           f"{show(value)}") from None
 
 
+def is_whole(value: object) -> TypeGuard[numbers.Integral]:
+    """Whether ``value`` is a whole number: a Python or numpy integer (``np.int64(2)``), not a bool.
+
+    The predicate behind :func:`check_int`, for callers that word their own message (e.g. a
+    study's ``chunk`` or a row index); ``isinstance(value, int)`` refuses numpy integers.
+    """
+    return not isinstance(value, bool) and isinstance(value, numbers.Integral)
+
+
+def as_int(value: object) -> int | None:
+    """``value`` as a Python int if :func:`is_whole` (numpy integers included), else None."""
+    return int(value) if is_whole(value) else None
+
+
+def decimal_float(value: object) -> object:
+    """A numpy float of less than double precision as the Python float of its shortest decimal.
+
+    ``np.float32(0.005)`` is the float32 nearest 0.005, 0.004999999888241291 as a double; the
+    value the caller wrote, and the one numpy prints, is 0.005, which rounds to that same
+    float32.  Where a value must divide another exactly (a step and a duration) that reading
+    is the one that does, and it changes nothing at the caller's precision.  Any other value
+    (Python numbers, float64, non-numbers) is returned as it is, for the usual checks.
+    """
+    if type(value).__module__ != "numpy" or not hasattr(value, "dtype"):
+        return value
+    import numpy as np
+
+    if not isinstance(value, np.floating) or np.finfo(value.dtype).bits >= 64:
+        return value
+    if not np.isfinite(value):
+        return float(value)
+    return float(np.format_float_scientific(value, unique=True))
+
+
 def check_int(name: str, value: object, minimum: int | None = None,
               maximum: int = MAX_INT) -> int:
     """``value`` as an int; ConfigError unless it is a whole number in ``minimum..maximum``.
 
     The default ``maximum`` is the largest 64-bit integer, which the packed records hold.
     """
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+    if not is_whole(value):
         raise ConfigError(f"{name} must be a whole number, got {show(value)}")
     out = int(value)
     if minimum is not None and out < minimum:

@@ -5,7 +5,15 @@ from __future__ import annotations
 import argparse
 import json
 
-from quadeso.cli.common import add_json, add_out, number, prepare_out, require_figures
+from quadeso.cli.common import (
+    add_json,
+    add_out,
+    compute,
+    number,
+    prepare_out,
+    require_figures,
+)
+from quadeso.errors import ConfigError
 
 HELP = ("linear analysis of one translational axis: disturbance and noise transfer functions, "
         "bandwidth suggestion")
@@ -37,21 +45,87 @@ def add(p: argparse.ArgumentParser) -> None:
     add_json(p, "the results")
 
 
+MAX_BAND_RATIO = 1e6
+"""Widest disturbance band, hi / lo: the worst frequency is searched on a fixed number of
+points spread over the band (64 in :func:`quadeso.linear.tradeoff`), which miss the peak of
+the rejection by up to 2 % at 6 decades, 6 % at 10 and 99 % at 150."""
+
+MAX_BODE_OMEGA = 1e5
+"""Largest ``--omega-q`` [rad/s]: with the ESO's gains up to omega^5, the double-precision
+frequency response of the loop is off by 2e-6 (relative) at 1e5 rad/s and by 100 % at 1e6."""
+
+
+def _check_inputs(args: argparse.Namespace, estimated: bool) -> list:
+    """ConfigError for a band or bandwidths the linear model cannot evaluate; the designs."""
+    from quadeso.linear import AxisDesign, axis_matrices
+
+    lo, hi = args.band  # lo > hi: quadeso.linear.tradeoff refuses it
+    if hi / lo > MAX_BAND_RATIO:
+        raise ConfigError(f"--band {lo:g} {hi:g} spans more than {MAX_BAND_RATIO:g} (HI/LO = "
+                          f"{hi / lo:.3g}): the worst frequency is searched on 64 points of the "
+                          f"band, which would miss it; give the band the disturbance occupies")
+    too_fast = [w for w in args.omega_q if w > MAX_BODE_OMEGA]
+    if too_fast:
+        raise ConfigError(f"--omega-q {' '.join(f'{w:g}' for w in too_fast)}: above "
+                          f"{MAX_BODE_OMEGA:g} rad/s the ESO's gains (up to omega^5) make the "
+                          f"loop's frequency response unreliable in double precision (100 % off "
+                          f"at 1e6 rad/s)")
+    designs = [AxisDesign(omega=None, compensate=False)] + [
+        AxisDesign(omega=w, estimated=estimated) for w in args.omega_q]
+    for design in designs:
+        axis_matrices(design)  # the ESO's gains of each bandwidth (a ConfigError if they overflow)
+    return designs
+
+
+_ROW_FIELDS = (("rejection", "the disturbance's gain", ("band",)),
+               ("disturbance_rms", "the RMS error from the disturbance", ("band", "accel")),
+               ("noise_rms", "the RMS error from the noise", ("noise", "rate")),
+               ("total_rms", "the total RMS error", ("band", "accel", "noise", "rate")),
+               ("noise_v_rms", "the RMS of v from the noise", ("noise", "rate")))
+
+
+def _check_rows(rows: list, args: argparse.Namespace) -> None:
+    """ConfigError naming the first quantity of the trade-off that is not finite."""
+    import math
+
+    def option(name: str) -> str:
+        value = getattr(args, name)
+        shown = " ".join(f"{v:g}" for v in value) if isinstance(value, list) else f"{value:g}"
+        return f"--{name} {shown}"
+
+    for row in rows:
+        for field, what, options in _ROW_FIELDS:
+            value = getattr(row, field)
+            if not math.isfinite(value):
+                raise ConfigError(f"{what} at omega_q = {row.omega:g} rad/s is {value}: the "
+                                  f"linear model overflows double precision with "
+                                  f"{', '.join(option(o) for o in options)}")
+
+
 def run(args: argparse.Namespace) -> int:
-    """Print the bandwidth trade-off; with ``--out`` write it and the figures."""
+    """Print the bandwidth trade-off; with ``--out`` write it and the figures.
+
+    Every input is checked and every number computed before anything is printed or the
+    output folder is created.  With ``--json`` the JSON line is the last line of stdout.
+    """
     from dataclasses import asdict
 
+    import numpy as np
+
     from quadeso.export import json_safe, write_json
-    from quadeso.linear import AUTHORITY_SIGMAS, AxisDesign, rotor_authority, suggest, tradeoff
+    from quadeso.linear import AUTHORITY_SIGMAS, rotor_authority, suggest, tradeoff
     from quadeso.output import atomic_write_text
 
     if args.out is not None:
         require_figures("--out (it writes the Bode and trade-off figures)")
-    out = prepare_out(args.out, ["analysis.md", "analysis.json", "bode.png", "tradeoff.png"])
     estimated = args.feedback == "estimated"
+    designs = _check_inputs(args, estimated)
     authority = rotor_authority() if args.authority is None else args.authority
-    rows = tradeoff(args.noise, args.rate, tuple(args.band), args.accel, estimated=estimated,
-                    authority=authority)
+    # An overflow is reported once, by _check_rows, not as numpy's warnings on stderr.
+    with np.errstate(all="ignore"):
+        rows = tradeoff(args.noise, args.rate, tuple(args.band), args.accel,
+                        estimated=estimated, authority=authority)
+    _check_rows(rows, args)
     best = suggest(rows)
     result = {"noise_m": args.noise, "rate_hz": args.rate, "band_rad_s": list(args.band),
               "accel_m_s2": args.accel, "feedback": args.feedback, "authority_m_s4": authority,
@@ -74,22 +148,26 @@ def run(args: argparse.Namespace) -> int:
     lines.append(f"no bandwidth qualifies: the noise alone would saturate the actuators ({how})"
                  if best is None else f"suggested omega_q = {best.omega:g} rad/s: {how}")
     text = "\n".join(lines)
-    if args.json:
-        print(json.dumps(json_safe(result), allow_nan=False))
-    else:
+    # The folder is created only now, when nothing is left to refuse.
+    out = prepare_out(args.out, ["analysis.md", "analysis.json", "bode.png", "tradeoff.png"])
+    if not args.json:
         print(text)
     if out is not None:
         from quadeso.plots import bode_magnitudes, save, tradeoff_figure
 
-        designs = [AxisDesign(omega=None, compensate=False)] + [
-            AxisDesign(omega=w, estimated=estimated) for w in args.omega_q]
-        save(bode_magnitudes(designs, f"One translational axis, SF on the {args.feedback} "
-                                      f"states"), out / "bode.png")
-        save(tradeoff_figure(rows, authority, f"SF-ESO bandwidth: {args.noise:g} m noise at "
-                                              f"{args.rate:g} Hz, F/m {args.accel:g} m/s^2 in "
-                                              f"{args.band[0]:g}-{args.band[1]:g} rad/s",
-                             None if best is None else best.omega), out / "tradeoff.png")
-        write_json(result, out / "analysis.json")
-        atomic_write_text(out / "analysis.md", text + "\n")
+        def write() -> None:
+            save(bode_magnitudes(designs, f"One translational axis, SF on the {args.feedback} "
+                                          f"states"), out / "bode.png")
+            save(tradeoff_figure(rows, authority, f"SF-ESO bandwidth: {args.noise:g} m noise at "
+                                                  f"{args.rate:g} Hz, F/m {args.accel:g} m/s^2 in "
+                                                  f"{args.band[0]:g}-{args.band[1]:g} rad/s",
+                                 None if best is None else best.omega), out / "tradeoff.png")
+            write_json(result, out / "analysis.json")
+            atomic_write_text(out / "analysis.md", text + "\n")
+
+        with np.errstate(all="ignore"):  # matplotlib's overflows near huge axis limits
+            compute(out, write, keep_partial=False)
         print(f"wrote analysis.md, analysis.json, bode.png, tradeoff.png to {args.out}/")
+    if args.json:  # last, so that a reader of the last line of stdout gets the JSON
+        print(json.dumps(json_safe(result), allow_nan=False))
     return 0

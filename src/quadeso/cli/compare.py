@@ -15,7 +15,6 @@ from quadeso.cli.common import (
     require_figures,
     warm_core,
 )
-from quadeso.errors import ConfigError
 
 HELP = "every controller on the same cases, ranked per metric"
 
@@ -42,12 +41,18 @@ def add(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Plan every (case, controller), run them, print the ranking, write it with ``--out``."""
+    """Plan every (case, controller), run them, print the ranking, write it with ``--out``.
+
+    Every input is checked (metrics, cases, controllers, bandwidth, every scenario) before
+    the output folder is created and before the first run.  With ``--json`` the JSON line is
+    the last line of stdout.
+    """
     from quadeso.compare import (
         BUILTIN_CASES,
         EXTRA_METRICS,
         RANKED_METRICS,
         cases_of,
+        check_metrics,
         flat_rows,
         format_ranking,
         plan,
@@ -58,19 +63,17 @@ def run(args: argparse.Namespace) -> int:
     from quadeso.watch import ProgressBar
 
     metrics = args.metric or list(RANKED_METRICS + EXTRA_METRICS)
-    unknown = [m for m in metrics if m not in RANKED_METRICS + EXTRA_METRICS]
-    if unknown:
-        raise ConfigError(f"unknown metric {', '.join(map(repr, unknown))}; known: "
-                          f"{', '.join(RANKED_METRICS + EXTRA_METRICS)}")
+    check_metrics(metrics)
     controllers = args.controllers or list(CONTROLLERS)
     cases = cases_of(args.cases or BUILTIN_CASES, args.omega_q)
     if args.out is not None:
         require_figures("--out (it writes the overlaid responses)")
-    out = prepare_out(args.out, ["compare.md", "compare.csv", "compare.json"]
-                      + [f"{c.name.replace(':', '_')}_time.png" for c in cases])
     # Every scenario is built and checked before the first run; with the default (every
     # controller), one that cannot run a case is listed with its reason instead.
     planned = plan(controllers, cases, skip_refused=not args.controllers)
+    # The folder is created only now, when nothing is left to refuse.
+    out = prepare_out(args.out, ["compare.md", "compare.csv", "compare.json"]
+                      + [f"{c.name.replace(':', '_')}_time.png" for c in cases])
     scenarios = [p.scenario for p in planned if p.scenario is not None]
     compute(out, lambda: warm_core(scenarios), keep_partial=False)
     bar = ProgressBar(len(scenarios), "compare", "run")
@@ -86,9 +89,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     text = format_ranking(rows, metrics)
-    if args.json:
-        print(json.dumps(json_safe({"rows": rows}), allow_nan=False))
-    else:
+    if not args.json:
         print(text)
         print(f"\n{len(rows)} runs in {elapsed:.1f} s")
     if out is not None:
@@ -111,4 +112,6 @@ def run(args: argparse.Namespace) -> int:
                 save(time_response(good, f"{case}: every controller that finished",
                                    zoom=ZOOM_SECONDS), out / f"{case.replace(':', '_')}_time.png")
         print(f"wrote compare.md, compare.csv, compare.json and the figures to {args.out}/")
+    if args.json:  # last, so that a reader of the last line of stdout gets the JSON
+        print(json.dumps(json_safe({"rows": rows}), allow_nan=False))
     return code

@@ -125,16 +125,36 @@ _LOCK = threading.Lock()
 
 
 def _write_source(folder: Path, name: str, source: str) -> Path:
-    """``folder/name.py`` holding ``source`` (written once, atomically)."""
+    """``folder/name.py`` holding ``source``: written if missing, rewritten if it differs.
+
+    The file is the loop quadeso generated for this name; one that holds anything else (cut
+    short by a full disk, damaged, edited) would fail to import, with a SyntaxError on every
+    run, or worse import and run other code.  Its content is compared with ``source`` (a read
+    of some tens of kB) and replaced when it differs; numba then recompiles the loop once,
+    since its cache is keyed on the file's time stamp.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}.py"
-    if not path.exists():
+    if not _holds(path, source):
         # Written under a temporary name and renamed, so a reader never sees half a file.
         fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(source)
-        os.replace(tmp, path)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+                fh.write(source)
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
     return path
+
+
+def _holds(path: Path, source: str) -> bool:
+    """Whether the file at ``path`` exists and holds exactly ``source``."""
+    try:
+        return path.read_bytes() == source.encode("utf-8")
+    except FileNotFoundError:
+        return False
 
 
 def kernel_name(comp: Composition, source: str | None = None) -> str:
