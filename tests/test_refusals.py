@@ -181,6 +181,11 @@ CLI_CASES = [
     # python api
     cli(["simulate", "--duration", "1", "--dt", "0.00499999"], 2,
         "dt = 0.00499999 s does not divide duration = 1 s (200.000400001 steps)"),
+    # scenario files and reports
+    cli(["run", "/dev/zero", "--out", "{tmp}/new"], 2,
+        "/dev/zero: the scenario file is larger than 4 MiB"),
+    cli(["study", "/dev/zero", "--out", "{tmp}/new"], 2,
+        "/dev/zero: the study file is larger than 4 MiB"),
 ]
 
 
@@ -605,6 +610,31 @@ API_CASES = [
         "budget of 100 right-hand-side evaluations",
         EvaluationBudgetError,
         id="solve_ivp budget used up"),
+    # scenario files and reports
+    api(lambda: importlib.import_module("quadeso.scenario_file").loads_scenario(
+        '[controller]\nkind = "pid"\n[estimator]\nomega_q = 40.0\n', "f.toml"),
+        "f.toml:3: estimator: controller PID reads no estimator", id="file pid with an eso"),
+    api(lambda: importlib.import_module("quadeso.scenario_file").loads_scenario(
+        'estimator = { omega_q = 40.0 }\n[controller]\nkind = "lqr"\n', "f.toml"),
+        "f.toml:1: estimator: controller LQR reads no estimator", id="file lqr with an eso"),
+    api(lambda: importlib.import_module("quadeso.scenario_file").loads_scenario(
+        '[controller]\nkind = "dfl"\ncompensate = false\n[estimator]\n', "f.toml"),
+        "f.toml:4: estimator: controller SF reads no estimator", id="file sf with an eso"),
+    api(lambda: importlib.import_module("quadeso.scenario_file").loads_scenario(
+        '[estimator]\ndiscretization = "zoh"\n', "f.toml"),
+        "f.toml:2: estimator.discretization: ESO discretization 'zoh' is for sampled execution",
+        id="file continuous zoh"),
+    api(lambda: importlib.import_module("quadeso.scenario_file").loads_scenario(
+        "a = " + "[" * 10**5 + "]" * 10**5, "f.toml"),
+        "f.toml:1: nested deeper than 32 levels", id="file nested arrays"),
+    api(lambda: importlib.import_module("quadeso.scenario_file").loads_scenario(
+        "a" + ".a" * 2000 + " = 1\n", "f.toml"),
+        "f.toml:1: nested deeper than 32 levels", id="file long dotted key"),
+    api(lambda: importlib.import_module("quadeso.scenario_file").parse_json(
+        '{"a": ' * 10**5 + "1" + "}" * 10**5, "r.json"),
+        "r.json:1: nested deeper than 32 levels", id="json nested objects"),
+    api(lambda: q.load_scenario("/dev/zero"), "/dev/zero: the scenario file is larger than "
+        "4 MiB", id="file without end"),
 ]
 
 

@@ -111,3 +111,53 @@ def test_report_is_written_where_asked(results, tmp_path):
     assert main(["report", str(results), "--out", str(out), "--title", "My study"]) == 0
     assert "<title>My study</title>" in out.read_text()
     assert Path(out).stat().st_size > 10_000
+
+
+def _one_line_refusal(argv, capsys, words, folder):
+    """``quadeso ARGV`` exits 2 with one line on stderr holding ``words``, and writes nothing."""
+    before = sorted(folder.rglob("*"))
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("quadeso report: error: "), err
+    assert all(w in lines[0] for w in words), lines[0]
+    assert out == "" and "Traceback" not in err
+    assert sorted(folder.rglob("*")) == before
+
+
+def test_a_table_that_is_not_utf8_is_refused_naming_it(tmp_path, capsys):
+    folder = tmp_path / "results"
+    folder.mkdir()
+    table = folder / "table.md"
+    table.write_bytes("| a |\n|---|\n| café |\n".encode("latin-1"))
+    message = f"{table}: not UTF-8 text (invalid continuation byte at byte 17)"
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        build_report([folder])
+    _one_line_refusal(["report", str(folder), "--out", str(tmp_path / "r.html")], capsys,
+                      [message, "save the table (.md) as UTF-8"], tmp_path)
+
+
+def test_a_deeply_nested_json_is_refused_in_one_line(tmp_path, capsys):
+    folder = tmp_path / "results"
+    folder.mkdir()
+    (folder / "table.md").write_text("| a |\n|---|\n| 1 |\n")
+    deep = folder / "deep.json"
+    deep.write_text('{"scenario": ' + '{"a": ' * 100_000 + "1" + "}" * 100_000 + "}")
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(deep))}:1: nested deeper than 32"):
+        build_report([folder])
+    _one_line_refusal(["report", str(folder), "--out", str(tmp_path / "r.html")], capsys,
+                      [f"{deep}:1: nested deeper than 32", "MAX_NESTING"], tmp_path)
+
+
+def test_a_bom_is_skipped_and_json_that_carries_no_settings_is_left_out(tmp_path):
+    folder = tmp_path / "results"
+    folder.mkdir()
+    (folder / "table.md").write_bytes(b"\xef\xbb\xbf# Title\n\n| a |\n|---|\n| 1 |\n")
+    (folder / "run.json").write_bytes(b"\xef\xbb\xbf" + json.dumps(
+        {"quadeso_version": quadeso.__version__, "scenario": {"dt": 0.005}}).encode())
+    (folder / "broken.json").write_text('{"scenario": ')  # not JSON: not settings
+    (folder / "latin.json").write_bytes('{"x": "café"}'.encode("latin-1"))  # nor this
+    page = build_report([folder])
+    assert "<h3>Title</h3>" in page and "\ufeff" not in page
+    assert "settings and version in run.json" in page
+    assert "broken.json" not in page and "latin.json" not in page

@@ -26,19 +26,28 @@ from quadeso.params import QuadrotorParams
 from quadeso.references import Reference
 from quadeso.scenario import Execution, InitialCondition, Payload, PlantModel, Scenario
 from quadeso.scenario_file import (
+    MAX_FILE_BYTES,
+    MAX_NESTING,
     controller_kinds,
     dump_scenario,
     embedded_scenario,
     key_lines,
     load_scenario,
     loads_scenario,
+    parse_json,
+    parse_toml,
     preset_files,
+    provenance,
+    read_text,
+    scenario_comment,
     scenario_from_dict,
     scenario_to_dict,
+    unused_setting,
     write_scenario,
 )
 from quadeso.sensors import Sensors
 from quadeso.signals import Channel, Sine
+from quadeso.study import load_study
 from quadeso.turbulence import Dryden
 from quadeso.wind import Gust, Wind
 
@@ -104,10 +113,12 @@ def random_scenario(rng) -> Scenario:
         omega_psi=_maybe(rng, float(rng.uniform(5, 60))), order_psi=int(rng.integers(3, 6)),
         init=EsoInit.MEASUREMENT if sampled else rng.choice([EsoInit.ZERO,
                                                              EsoInit.MEASUREMENT]),
-        discretization=rng.choice(list(Discretization)),
+        # a file may choose the discretization only where it acts: sampled execution
+        discretization=(rng.choice(list(Discretization)) if sampled
+                        else Discretization.EULER),
         ramp_time=float(rng.uniform(0, 1)), ramp_start=float(rng.uniform(0.05, 1)),
         d_limit=_maybe(rng, float(rng.uniform(1, 100))))
-    if not ctrl.needs_estimator and rng.random() < 0.3:
+    if not ctrl.needs_estimator:  # a file may not hold an estimator its controller ignores
         estimator = None
     fields = {}
     if sampled:
@@ -453,3 +464,265 @@ def test_interpretations_json_carries_every_runs_scenario(tmp_path, capsys, monk
                                    entry=first["entry"], eso_init=first["eso_init"],
                                    duration=2.0)
     assert scenario_from_dict(data["rows"][-1]["scenarios"]["circle_sf"]).initial.thrust == 0.0
+
+
+# ------------------------------------------------------------------------------------------
+# Nothing a file says goes unused
+
+
+def _one_line_refusal(argv, capsys, words, folder=None):
+    """``quadeso ARGV`` exits 2 with one line on stderr holding ``words``, nothing else."""
+    before = sorted(folder.rglob("*")) if folder is not None else None
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"quadeso {argv[0]}: error: "), err
+    assert all(w in lines[0] for w in words), lines[0]
+    assert out == "" and "Traceback" not in err
+    if folder is not None:
+        assert sorted(folder.rglob("*")) == before
+    return lines[0]
+
+
+# Controllers that read no estimator, as their presets (which give them none) and the CLI
+# (which refuses --omega-q for them) say.
+NO_ESTIMATOR = [
+    ('kind = "pid"', "PID"),
+    ('kind = "lqr"', "LQR"),
+    ('kind = "se3"', "SE3"),
+    ('kind = "adrc"', "ADRC"),
+    ('kind = "dfl"\ncompensate = false', "SF"),
+    ('kind = "dfl"\ncompensate = false\nfeedback = "nominal"', "SF"),
+]
+
+
+@pytest.mark.parametrize("controller,label", NO_ESTIMATOR)
+def test_an_estimator_for_a_controller_that_reads_none_is_refused(controller, label, tmp_path):
+    text = f"duration = 1.0\n\n[controller]\n{controller}\n\n[estimator]\nomega_q = 30.0\n"
+    path = tmp_path / "f.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path)
+    line = _line_of(text, "[estimator]")
+    assert str(info.value).startswith(
+        f"{path}:{line}: estimator: controller {label} reads no estimator, so this ESO "
+        f"would run unused; leave the estimator out or write estimator = \"none\""), info.value
+    # the same file without the estimator, or with estimator = "none", has none
+    for fixed in (text.split("[estimator]")[0], f'estimator = "none"\n{text.split("[")[0]}'
+                  f'[controller]\n{controller}\n'):
+        assert loads_scenario(fixed).estimator is None
+    # an inline table is refused the same way
+    inline = f'estimator = {{ omega_q = 30.0 }}\n[controller]\n{controller}\n'
+    with pytest.raises(ConfigError, match=r"^g\.toml:1: estimator: "):
+        loads_scenario(inline, "g.toml")
+    if label == "SF":  # the LDO too (for PID and the others its own check refuses it first)
+        with pytest.raises(ConfigError, match="so this LDO would run unused"):
+            loads_scenario(inline.replace("omega_q = 30.0", 'kind = "ldo"'))
+
+
+@pytest.mark.parametrize("controller", ["sf-eso", "sf-eso-ff", "sf-ldo"])
+def test_an_estimator_the_controller_reads_is_kept(controller):
+    sc = experiment_config("hover", controller)
+    assert loads_scenario(dump_scenario(sc)) == sc
+    sf = experiment_config("hover", "sf", feedback="estimated")  # SF on the ESO's estimates
+    assert sf.estimator is not None and loads_scenario(dump_scenario(sf)) == sf
+
+
+def test_a_file_and_the_command_line_refuse_an_estimator_for_the_pid_alike(tmp_path, capsys):
+    path = tmp_path / "pid.toml"
+    path.write_text('duration = 0.05\n[controller]\nkind = "pid"\n[estimator]\nomega_q = 40.0\n')
+    flag = _one_line_refusal(["simulate", "--controller", "pid", "--omega-q", "40",
+                              "--duration", "0.05"], capsys, ["pid has none"])
+    file = _one_line_refusal(["run", str(path), "--out", str(tmp_path / "out")], capsys,
+                             [f"{path}:4: estimator: controller PID reads no estimator"],
+                             tmp_path)
+    assert "SF-ESO, SF-LDO, or SF with" in flag and "SF-ESO, SF-LDO, or SF with" in file
+
+
+def test_a_result_carries_the_scenario_as_it_ran(tmp_path):
+    # From Python a PID may run beside an unused ESO; its results give that scenario back.
+    sc = Scenario(controller=CascadedPID(), duration=1.0)
+    assert sc.estimator is not None
+    assert unused_setting(sc) == ("estimator", unused_setting(sc)[1])
+    (tmp_path / "r.json").write_text(json.dumps(provenance(sc)))
+    (tmp_path / "r.csv").write_text(scenario_comment(sc) + "t\n0.0\n")
+    assert embedded_scenario(tmp_path / "r.json") == sc
+    assert embedded_scenario(tmp_path / "r.csv") == sc
+    with pytest.raises(ConfigError, match="reads no estimator"):
+        loads_scenario(dump_scenario(sc))
+
+
+@pytest.mark.parametrize("estimator", ['kind = "linear-eso"', 'kind = "ldo"'])
+def test_a_discretization_under_continuous_execution_is_refused(estimator, tmp_path):
+    label = "LDO" if "ldo" in estimator else "ESO"
+    text = f'duration = 1.0\n[estimator]\n{estimator}\ndiscretization = "zoh"\n'
+    with pytest.raises(ConfigError) as info:
+        loads_scenario(text, "f.toml")
+    assert str(info.value) == (
+        f"f.toml:4: estimator.discretization: {label} discretization 'zoh' is for sampled "
+        f"execution (the observer's own step at the control rate); continuous execution "
+        f"integrates the {label} with the plant: leave discretization 'euler' or give a "
+        f"control_rate")
+    # the default, as every written file has it, and any value in sampled execution are read
+    assert loads_scenario(text.replace('"zoh"', '"euler"')).estimator.discretization is \
+        Discretization.EULER
+    sampled = ('execution = "sampled"\ncontrol_rate = 500.0\ndt = 0.002\n'
+               + text.replace("duration = 1.0\n", "duration = 0.1\n"))
+    assert loads_scenario(sampled).estimator.discretization is Discretization.ZOH
+
+
+def test_a_file_and_the_command_line_refuse_a_continuous_discretization_alike(tmp_path,
+                                                                               capsys):
+    path = tmp_path / "zoh.toml"
+    path.write_text('duration = 0.05\n[estimator]\ndiscretization = "zoh"\n')
+    _one_line_refusal(["simulate", "--eso-discretization", "zoh", "--duration", "0.05"],
+                      capsys, ["--eso-discretization", "continuous execution integrates"])
+    _one_line_refusal(["run", str(path), "--out", str(tmp_path / "out")], capsys,
+                      [f"{path}:3: estimator.discretization:", "continuous execution integrates"],
+                      tmp_path)
+
+
+def test_unused_setting_names_nothing_for_the_presets():
+    for name in CONTROLLERS:
+        for conditions in ("ideal", "realistic"):
+            if (name, conditions) == ("sf-ldo", "realistic"):
+                continue
+            assert unused_setting(experiment_config("hover", name,
+                                                    conditions=conditions)) is None, name
+
+
+# ------------------------------------------------------------------------------------------
+# What every reader of a file refuses: too deep, too large, not UTF-8 (and a BOM is skipped)
+
+DEEP = 100_000
+TOO_DEEP = [
+    ("array", "a = " + "[" * DEEP + "]" * DEEP + "\n", 1),
+    ("inline table", "a = " + "{ a = " * DEEP + "1" + " }" * DEEP + "\n", 1),
+    ("array of tables", "x = 1\n" + "a = [" * (MAX_NESTING + 1) + "]" * (MAX_NESTING + 1), 2),
+    # long dotted keys: tomllib's memory grows with the square of their length
+    ("dotted key", "x = 1\n\na" + ".a" * 2000 + " = 1\n", 3),
+    ("quoted dotted key", 'a' + '."a"' * 2000 + " = 1\n", 1),
+    ("table header", "[a" + ".a" * 2000 + "]\n", 1),
+]
+
+
+@pytest.mark.parametrize("text,line", [pytest.param(t, n, id=i) for i, t, n in TOO_DEEP])
+def test_deep_nesting_is_refused_before_parsing(text, line, tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text(text)
+    message = (f"nested deeper than {MAX_NESTING} levels of arrays, tables or dotted-key "
+               f"parts, the most quadeso reads (quadeso.scenario_file.MAX_NESTING)")
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path)
+    assert str(info.value).startswith(f"{path}:{line}: {message}"), info.value
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        load_study(path)
+
+
+def test_nesting_adds_up_over_table_headers_and_keys():
+    half = MAX_NESTING // 2 + 1
+    text = "[a" + ".a" * (half - 1) + "]\n" + "b" + ".b" * (half - 1) + " = 1\n"
+    with pytest.raises(ConfigError, match=r"^f\.toml: nested deeper than"):
+        parse_toml(text, "f.toml")
+
+
+def test_nesting_up_to_the_limit_and_brackets_in_strings_and_comments_are_read():
+    deepest = "a = " + "[" * MAX_NESTING + "]" * MAX_NESTING + "\n"
+    assert parse_toml(deepest, "f")["a"] is not None
+    dots = ".x" * 100
+    text = (f's = "{"[" * 100}{dots}"\n# {"{" * 100}{dots}\nm = """\n{"[[" * 100}\n"""\n'
+            f"l = '{'[' * 100}'\nk = '''{dots}'''\n")
+    assert parse_toml(text, "f")["s"].startswith("[[[")
+    assert parse_json('{"a": "' + "[" * 100 + '\\"' + "{" * 100 + '"}', "f")["a"][:2] == "[["
+
+
+def test_deep_json_is_refused(tmp_path):
+    for text in ("[" * DEEP + "]" * DEEP, '{"a": ' * DEEP + "1" + "}" * DEEP):
+        path = tmp_path / "deep.json"
+        path.write_text(f'{{"scenario": {text}}}')
+        with pytest.raises(ConfigError, match=rf"^{re.escape(str(path))}:1: nested deeper"):
+            embedded_scenario(path)
+
+
+@pytest.mark.parametrize("name,text", [
+    ("deep.toml", "a = " + "[" * DEEP + "]" * DEEP + "\n"),
+    ("deep.json", '{"scenario": ' + '{"a": ' * DEEP + "1" + "}" * DEEP + "}"),
+])
+def test_run_refuses_deep_nesting_in_one_line(name, text, tmp_path, capsys):
+    path = tmp_path / name
+    path.write_text(text)
+    _one_line_refusal(["run", str(path), "--out", str(tmp_path / "out")], capsys,
+                      [f"{path}:1: nested deeper than {MAX_NESTING}"], tmp_path)
+
+
+def test_a_file_larger_than_the_limit_is_refused_before_parsing(tmp_path, capsys):
+    assert MAX_FILE_BYTES == 4 * 2**20
+    path = tmp_path / "big.toml"
+    # valid TOML (a long comment), so that only the size refuses it
+    path.write_text("duration = 1.0\n# " + "x" * MAX_FILE_BYTES + "\n")
+    words = [f"{path}: the scenario file is larger than 4 MiB (4194304 bytes), the most "
+             f"quadeso reads (quadeso.scenario_file.MAX_FILE_BYTES)"]
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path)
+    assert str(info.value).startswith(words[0])
+    _one_line_refusal(["run", str(path), "--out", str(tmp_path / "out")], capsys, words,
+                      tmp_path)
+    with pytest.raises(ConfigError, match="the study file is larger than 4 MiB"):
+        load_study(path)
+    # a device that never ends is refused the same way, after reading MAX_FILE_BYTES + 1
+    with pytest.raises(ConfigError, match="larger than 4 MiB"):
+        load_scenario("/dev/zero")
+
+
+def test_the_size_limit_counts_bytes(tmp_path):
+    path = tmp_path / "f.toml"
+    path.write_text("é" * 50)  # 100 bytes
+    assert read_text(path, limit=100) == "é" * 50
+    with pytest.raises(ConfigError, match=r"larger than 99 bytes"):
+        read_text(path, limit=99)
+
+
+def test_a_long_csv_result_gives_its_scenario_reading_only_its_comment(tmp_path):
+    sc = experiment_config("hover", "sf-eso", duration=1.0)
+    path = tmp_path / "long.csv"
+    rows = "t,x\n" + "0.000000000000000,1.000000000000000\n" * (MAX_FILE_BYTES // 30)
+    path.write_text(scenario_comment(sc) + rows)
+    assert path.stat().st_size > MAX_FILE_BYTES
+    assert embedded_scenario(path) == sc
+    # a comment beyond the limit is refused
+    huge = tmp_path / "huge.csv"
+    huge.write_text(scenario_comment(sc) + ("# " + "x" * 1000 + "\n") * 5000 + rows[:100])
+    with pytest.raises(ConfigError, match="the leading comment of the result file is larger"):
+        embedded_scenario(huge)
+
+
+def test_a_file_that_is_not_utf8_is_refused_naming_it(tmp_path, capsys):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes("# café\nduration = 1.0\n".encode("latin-1"))
+    message = (f"{path}: not UTF-8 text (invalid continuation byte at byte 5); save the "
+               f"scenario file as UTF-8")
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path)
+    assert str(info.value) == message
+    _one_line_refusal(["run", str(path)], capsys, [message])
+
+
+def test_a_byte_order_mark_is_skipped(tmp_path):
+    sc = experiment_config("hover", "sf-eso", duration=1.0)
+    text = dump_scenario(sc, "a comment")
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert load_scenario(path) == sc
+    assert loads_scenario("\ufeff" + text) == sc
+    bad = "\ufeff" + text.replace("omega_q = 70.0", "omega_q = -1.0")
+    line = _line_of(bad, "omega_q = -1.0")
+    with pytest.raises(ConfigError, match=rf"^f\.toml:{line}: estimator\.omega_q"):
+        loads_scenario(bad, "f.toml")  # lines are counted as without the mark
+    for suffix, body in ((".json", json.dumps(provenance(sc))),
+                         (".csv", scenario_comment(sc) + "t\n0.0\n")):
+        result = tmp_path / f"bom{suffix}"
+        result.write_bytes(b"\xef\xbb\xbf" + body.encode())
+        assert embedded_scenario(result) == sc
+    study = tmp_path / "s.toml"
+    study.write_bytes(b"\xef\xbb\xbf" + b'[study]\nbase = "bom.toml"\nseeds = 2\n')
+    assert load_study(study).base == sc

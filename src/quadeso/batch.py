@@ -307,6 +307,9 @@ class BatchResult:
         them unless interrupted).
     label : ndarray of str (N,)
         Name of each scenario's controller (with its estimator).
+    saturated_s : ndarray (N,)
+        Largest time one rotor spent at a limit [s] (the rotors' ``sat_i`` states at
+        ``t_stop``); NaN for scenarios without rotors.
     """
 
     status: np.ndarray
@@ -320,6 +323,7 @@ class BatchResult:
     dt: np.ndarray
     completed: int
     label: np.ndarray
+    saturated_s: np.ndarray
 
     @property
     def ok(self) -> np.ndarray:
@@ -366,6 +370,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
     steps = np.zeros(n, dtype=np.int64)
     q_final = np.zeros((n, metrics_block.N_STATE))
     max_err = np.zeros((n, 4))
+    saturated = np.full(n, np.nan)
     dt = np.zeros(n)
     labels = np.full(n, batch.base.label, dtype=object)
     interrupted = False
@@ -386,7 +391,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
     except KeyboardInterrupt:
         checking.close()
         raise Interrupted(f"batch interrupted while checking its {n} scenarios; none ran",
-                          _result(status, steps, q_final, max_err, dt, labels)) from None
+                          _result(status, steps, q_final, max_err, saturated, dt, labels)) from None
     finally:
         checking.close()
     bar = ProgressBar(n, "batch", "scenario", option)
@@ -399,8 +404,8 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
                 idx = np.asarray(g.index)
                 dt[idx] = g.dt
                 labels[idx] = g.label
-                interrupted = _run_group(g, idx, status, steps, q_final, max_err, bar,
-                                         done_before)
+                interrupted = _run_group(g, idx, status, steps, q_final, max_err,
+                                         saturated, bar, done_before)
                 done_before += len(idx)
                 if interrupted:
                     break
@@ -414,7 +419,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
         interrupted = True
     finally:
         bar.close()
-    result = _result(status, steps, q_final, max_err, dt, labels)
+    result = _result(status, steps, q_final, max_err, saturated, dt, labels)
     if interrupted:
         raise Interrupted(f"batch interrupted after {result.completed} of {n} scenarios",
                           result)
@@ -422,7 +427,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
 
 
 def _result(status: np.ndarray, steps: np.ndarray, q_final: np.ndarray, max_err: np.ndarray,
-            dt: np.ndarray, labels: np.ndarray) -> BatchResult:
+            saturated: np.ndarray, dt: np.ndarray, labels: np.ndarray) -> BatchResult:
     # A scenario the stop request met before its first step did not run.
     status[(status == st.INTERRUPTED) & (steps == 0)] = st.NOT_RUN
     t_stop = steps * dt
@@ -434,12 +439,12 @@ def _result(status: np.ndarray, steps: np.ndarray, q_final: np.ndarray, max_err:
     done = int(np.count_nonzero((status != st.NOT_RUN) & (status != st.INTERRUPTED)))
     return BatchResult(status=names, t_stop=t_stop, iae=q["iae"].copy(), ise=q["ise"].copy(),
                        itae=q["itae"].copy(), effort=q["effort"].copy(), max_abs=max_err,
-                       rms=rms, dt=dt, completed=done, label=labels)
+                       rms=rms, dt=dt, completed=done, label=labels, saturated_s=saturated)
 
 
 def _run_group(g: _Group, idx: np.ndarray, status: np.ndarray, steps: np.ndarray,
-               q_final: np.ndarray, max_err: np.ndarray, bar: ProgressBar,
-               done_before: int) -> bool:
+               q_final: np.ndarray, max_err: np.ndarray, saturated: np.ndarray,
+               bar: ProgressBar, done_before: int) -> bool:
     """Run the scenarios of one group on all cores; True when Ctrl-C stopped them.
 
     Worker threads take scenarios one at a time and run each with the compiled ``integrate``
@@ -453,6 +458,8 @@ def _run_group(g: _Group, idx: np.ndarray, status: np.ndarray, steps: np.ndarray
     no_record = (np.zeros((0, kernel.NZ)), np.zeros((0, kernel.NS)),
                  np.zeros((0, kernel.N_SIG)))
     oq, nq = kernel.OQ, kernel.NQ
+    sat = [kernel.OA + j for j, info in enumerate(kernel.A.STATE)
+           if info.name.startswith("sat_")]
 
     def run_one(i: int, n: int, ctl: np.ndarray) -> None:
         code, done, _, zf, _, err = kernel.integrate(
@@ -462,6 +469,8 @@ def _run_group(g: _Group, idx: np.ndarray, status: np.ndarray, steps: np.ndarray
         status[j], steps[j] = code, done
         q_final[j, :nq] = zf[oq:oq + nq]
         max_err[j] = err
+        if sat:
+            saturated[j] = max(zf[c] for c in sat)
 
     if not getattr(kernel.integrate, "signatures", True):
         # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.

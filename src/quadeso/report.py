@@ -8,6 +8,10 @@ printing shows them all) and its settings (every ``.json``
 that carries a scenario or a quadeso version, shown folded), then the versions of quadeso and
 the libraries that wrote the page.  The layout is one column that fits a phone's width;
 wide tables scroll inside their box.
+
+Tables are read as UTF-8 (by :func:`quadeso.scenario_file.read_text`, as every file quadeso
+reads): a table that is not UTF-8 is refused with a ConfigError naming it, and so is a JSON
+file nested deeper than :data:`quadeso.scenario_file.MAX_NESTING`.
 """
 
 from __future__ import annotations
@@ -113,10 +117,22 @@ def markdown_to_html(text: str) -> str:
 
 
 def _settings(path: Path) -> str | None:
-    """A folded block with the scenario(s) and version a JSON result carries, if any."""
+    """A folded block with the scenario(s) and version a JSON result carries, if any.
+
+    A JSON file that cannot be read or parsed carries none and is left out; one nested deeper
+    than :data:`quadeso.scenario_file.MAX_NESTING` is refused (ConfigError), as every reader
+    of quadeso refuses it.
+    """
+    from quadeso.scenario_file import check_nesting, read_text
+
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        text = read_text(path, "JSON file", limit=None)
+    except ConfigError:  # unreadable or not UTF-8: no settings of quadeso's
+        return None
+    check_nesting(text, str(path), "json")
+    try:
+        data = json.loads(text)
+    except ValueError:
         return None
     if not isinstance(data, dict):
         return None
@@ -152,6 +168,8 @@ def versions() -> dict[str, str]:
 
 def build_report(sources: list[Path], title: str = "quadeso report") -> str:
     """The HTML page of the result folders ``sources`` (see the module)."""
+    from quadeso.scenario_file import read_text
+
     if not sources:
         raise ConfigError("report: give at least one result folder")
     parts = []
@@ -166,7 +184,7 @@ def build_report(sources: list[Path], title: str = "quadeso report") -> str:
         if not tables and not figures:
             raise ConfigError(f"report: {str(src)!r} has no tables (.md) or figures (.png)")
         body = [f"<h2>{html.escape(src.name)}</h2>"]
-        body += [markdown_to_html(p.read_text(encoding="utf-8")) for p in tables]
+        body += [markdown_to_html(read_text(p, "table (.md)", limit=None)) for p in tables]
         body += [_figure(p) for p in figures]
         body += [s for s in (_settings(p) for p in files if p.suffix == ".json") if s]
         parts.append(f"<section>{''.join(body)}</section>")

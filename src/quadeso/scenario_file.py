@@ -12,7 +12,15 @@ it belongs to, so a field added to a record is read and written without a change
   :data:`quadeso.blocks.control.CONTROLLERS`: ``[controller] kind = "dfl"`` or ``"pid"``.
   The estimator names its kind the same way, among :func:`estimator_kinds`:
   ``[estimator] kind = "linear-eso"`` (the default when ``kind`` is left out) or ``"ldo"``.
-* A key left out takes the record's default; an unknown key is an error.
+* A key left out takes the record's default; an unknown key is an error.  The one exception:
+  a file that leaves ``estimator`` out for a controller that reads none (PID, LQR, SE(3),
+  ADRC, SF without ``feedback = "estimated"``) has none, as that controller's preset has.
+* Nothing a scenario file says may go unused (:func:`unused_setting`): an estimator for a
+  controller that reads none, an estimator's ``discretization`` other than its default
+  under continuous execution.  The scenario a result file carries is what ran, and is read
+  as it is.
+* Files are read as UTF-8 (a leading byte order mark is skipped), of at most
+  :data:`MAX_FILE_BYTES`, with arrays and tables nested at most :data:`MAX_NESTING` deep.
 
 Every error is a :class:`quadeso.errors.ConfigError` whose message starts with the file, the
 line and the dotted key it concerns, e.g.
@@ -60,18 +68,40 @@ COMMENT_WIDTH = 94
 COMMENT_PREFIX = "# "
 """Prefix of the lines of a scenario embedded in a CSV file's comment."""
 
+MAX_FILE_BYTES = 4 * 2**20
+"""Largest scenario or study file read, and largest scenario comment of a CSV result [bytes].
+
+4 MiB, over a thousand times the shipped scenario files (about 3 kB).  Parsing costs about
+2 s and 100 MB of memory per MiB (``tomllib`` and the line scanner), so that a larger file,
+which no scenario or study needs, is refused before it is parsed.
+"""
+
+MAX_NESTING = 32
+"""Deepest nesting of arrays and tables (and parts of a dotted key) that a file may have.
+
+The deepest of a scenario file is 5 (``controller.gains.k``: table, table, array, array) and
+a study file adds 3; parsers recurse, so deeper nesting is refused before it is parsed.
+"""
+
 __all__ = [
+    "MAX_FILE_BYTES",
+    "MAX_NESTING",
     "NONE",
+    "check_nesting",
     "controller_kinds",
     "dump_scenario",
     "embedded_scenario",
     "estimator_kinds",
     "load_scenario",
     "loads_scenario",
+    "parse_json",
+    "parse_toml",
     "provenance",
+    "read_text",
     "scenario_comment",
     "scenario_from_dict",
     "scenario_to_dict",
+    "unused_setting",
     "write_scenario",
 ]
 
@@ -516,41 +546,211 @@ def scenario_from_dict(data: Mapping[str, Any], source: Source | None = None) ->
     """The :class:`Scenario` that the parsed TOML ``data`` describes.
 
     ``source`` names the document in messages (and gives its lines); by default
-    ``<scenario>`` without lines.
+    ``<scenario>`` without lines.  Data without ``estimator`` whose controller reads none
+    (:attr:`~quadeso.blocks.control.base.ControllerParams.needs_estimator`) has none, as the
+    presets of :data:`quadeso.blocks.control.CONTROLLERS` give such a controller.
     """
     src = source or Source("<scenario>")
     if not isinstance(data, Mapping):
         raise src.error("", f"a scenario must be a table, got {show(data)}")
-    return _build_record(Scenario, dict(data), "", src)
+    data = dict(data)
+    if "estimator" not in data and "controller" in data:
+        controller = _build(_hints(Scenario)["controller"], data["controller"], "controller",
+                            src)
+        if not controller.needs_estimator:
+            data["estimator"] = NONE
+    return _build_record(Scenario, data, "", src)
 
 
-def loads_scenario(text: str, name: str = "<string>") -> Scenario:
-    """The :class:`Scenario` of the TOML ``text``; ``name`` is shown in messages."""
-    return scenario_from_dict(parse_toml(text, name), Source(name, key_lines(text)))
+def unused_setting(scenario: Scenario) -> tuple[str, str] | None:
+    """The first setting of ``scenario`` that its run would ignore: (dotted key, why), or None.
+
+    * An estimator when the controller reads none: the rule by which the presets of
+      :data:`quadeso.blocks.control.CONTROLLERS` give such a controller no estimator (its
+      :attr:`~quadeso.blocks.control.base.ControllerParams.needs_estimator`), and the CLI
+      refuses the observer options for it.  PID, LQR, SE(3) and ADRC (whose observers are
+      its own), and SF unless its ``feedback`` is ``estimated``.
+    """
+    est = scenario.estimator
+    if est is None:
+        return None
+    ctrl = scenario.controller
+    if not ctrl.needs_estimator:
+        return ("estimator",
+                f"controller {ctrl.label} reads no estimator, so this {est.LABEL} would run "
+                f"unused; leave the estimator out or write estimator = \"none\" (SF-ESO, "
+                f"SF-LDO, or SF with feedback = \"estimated\", reads one)")
+    return None
+
+
+def _refuse_unused(scenario: Scenario, src: Source) -> Scenario:
+    """``scenario``, or the ConfigError naming the file, line and key of what it leaves unused."""
+    unused = unused_setting(scenario)
+    if unused is not None:
+        raise src.error(*unused)
+    return scenario
+
+
+def loads_scenario(text: str, name: str = "<string>", *, result: bool = False) -> Scenario:
+    """The :class:`Scenario` of the TOML ``text``; ``name`` is shown in messages.
+
+    A setting the run would ignore is refused (:func:`unused_setting`), unless ``result``:
+    the scenario a result carries is read as it ran.
+    """
+    text = text.removeprefix(BOM)
+    data = parse_toml(text, name)
+    src = Source(name, key_lines(text))
+    scenario = scenario_from_dict(data, src)
+    return scenario if result else _refuse_unused(scenario, src)
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading files: size, encoding, nesting (every reader of a file passes through here)
+
+BOM = "\ufeff"
+"""The byte order mark some editors write at the start of a UTF-8 file; it is skipped."""
+
+_KEY_PART = r"""(?:[A-Za-z0-9_-]++|"(?:[^"\\\n]|\\.)*+"|'[^'\n]*+')"""
+_TOML_SCAN = re.compile(  # brackets, and the strings and comments whose brackets do not count
+    r'[\[\]{}]|"{3}(?:[^\\]|\\.)*?"{3,5}|' r"'{3}.*?'{3,5}"
+    r'|"(?:[^"\\\n]|\\.)*+"' r"|'[^'\n]*+'|#[^\n]*+", re.S)
+_TOML_CHAIN = re.compile(  # a dotted key of more than MAX_NESTING parts
+    rf"\.[ \t]*{_KEY_PART}(?:[ \t]*\.[ \t]*{_KEY_PART}){{{MAX_NESTING - 1},}}")
+_JSON_SCAN = re.compile(r'[\[\]{}]|"(?:[^"\\]|\\.)*+"')
+
+
+def _too_deep(name: str, text: str | None = None, offset: int | None = None) -> ConfigError:
+    where = name if text is None or offset is None else \
+        f"{name}:{text.count(chr(10), 0, offset) + 1}"
+    return ConfigError(f"{where}: nested deeper than {MAX_NESTING} levels of arrays, tables or "
+                       f"dotted-key parts, the most quadeso reads "
+                       f"(quadeso.scenario_file.MAX_NESTING); its files need at most 8")
+
+
+def check_nesting(text: str, name: str, syntax: str = "toml") -> None:
+    """Refuse ``text`` whose brackets (or dotted keys) nest deeper than :data:`MAX_NESTING`.
+
+    ``syntax`` is ``toml`` or ``json``.  Made on the raw text before it is parsed (brackets
+    and dots in strings and comments do not count): the parsers recurse (a RecursionError at
+    a few hundred levels), and tomllib's time and memory grow with the square of a dotted
+    key's length (a key of 100,000 parts takes tens of GB).  About 0.25 s for a file of
+    :data:`MAX_FILE_BYTES`.  The ConfigError names ``name`` and the line.
+    """
+    toml = syntax == "toml"
+    chains = [m.start() for m in _TOML_CHAIN.finditer(text)] if toml else []
+    depth = 0
+    for m in (_TOML_SCAN if toml else _JSON_SCAN).finditer(text):
+        c = text[m.start()]
+        if c in "[{":
+            depth += 1
+            if depth > MAX_NESTING:
+                raise _too_deep(name, text, m.start())
+        elif c in "]}":
+            depth = max(depth - 1, 0)
+        elif chains:  # a string or a comment
+            chains = [p for p in chains if not m.start() <= p < m.end()]
+    if chains:
+        raise _too_deep(name, text, chains[0])
+
+
+def _data_depth_exceeds(data: Any) -> bool:
+    """Whether parsed ``data`` nests tables and arrays deeper than MAX_NESTING (no recursion)."""
+    stack = [(data, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_NESTING:
+            return True
+        for child in (node.values() if isinstance(node, dict) else node):
+            if isinstance(child, dict | list):
+                stack.append((child, depth + 1))
+    return False
 
 
 def parse_toml(text: str, name: str) -> dict[str, Any]:
-    """``text`` parsed by tomllib; ConfigError naming ``name`` and the line if it is not TOML."""
+    """``text`` parsed by tomllib; ConfigError naming ``name`` and the line if it is not TOML.
+
+    A leading byte order mark is skipped, and nesting deeper than :data:`MAX_NESTING` is
+    refused before parsing.
+    """
+    text = text.removeprefix(BOM)
+    check_nesting(text, name)
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         m = re.search(r"\(at line (\d+), column (\d+)\)", str(err))
         where = f"{name}:{m.group(1)}" if m else name
         reason = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(err))
         raise ConfigError(f"{where}: not valid TOML: {reason}") from None
+    except RecursionError:  # not reached after the check above; kept as the last guard
+        raise _too_deep(name) from None
+    if _data_depth_exceeds(data):  # dotted keys under table headers add up
+        raise _too_deep(name)
+    return data
 
 
-def read_text(path: str | Path, what: str = "scenario file") -> str:
-    """The text of ``path``; ConfigError naming it if it cannot be read."""
+def parse_json(text: str, name: str) -> Any:
+    """``text`` parsed as JSON; ConfigError naming ``name`` and the line if it is not JSON.
+
+    Nesting deeper than :data:`MAX_NESTING` is refused before parsing.
+    """
+    text = text.removeprefix(BOM)
+    check_nesting(text, name, "json")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ConfigError(f"{name}:{err.lineno}: not valid JSON: {err.msg}") from None
+    except RecursionError:  # not reached after the check above; kept as the last guard
+        raise _too_deep(name) from None
+
+
+def _size(n: int) -> str:
+    return f"{n // 2**20} MiB ({n} bytes)" if n % 2**20 == 0 else f"{n} bytes"
+
+
+def _leading_comment(fh: Any, limit: int | None) -> bytes:
+    """The lines at the top of the binary file ``fh`` that start with ``#``.
+
+    At most ``limit`` + 1 bytes are read (None: no limit).
+    """
+    out = bytearray()
+    while limit is None or len(out) <= limit:
+        line = fh.readline(-1 if limit is None else limit + 1 - len(out))
+        if not (line[3:] if not out and line.startswith(BOM.encode()) else line).startswith(
+                b"#"):
+            break
+        out += line
+    return bytes(out)
+
+
+def read_text(path: str | Path, what: str = "scenario file", *,
+              limit: int | None = MAX_FILE_BYTES, comment: bool = False) -> str:
+    """The text of ``path``, read as UTF-8; a leading byte order mark is skipped.
+
+    With ``comment``, only the lines at its top that start with ``#`` are read (the
+    scenario comment of a CSV result, however long the time series below it).  ConfigError
+    naming the file if it cannot be read, holds more than ``limit`` bytes (None: no limit;
+    by default :data:`MAX_FILE_BYTES`), or is not UTF-8.
+    """
     path = Path(path)
     try:
-        return path.read_text(encoding="utf-8")
+        with path.open("rb") as fh:
+            data = (_leading_comment(fh, limit) if comment
+                    else fh.read(-1 if limit is None else limit + 1))
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such {what}") from None
-    except UnicodeDecodeError as err:
-        raise ConfigError(f"{path}: not a text file ({err.reason})") from None
     except OSError as err:
         raise ConfigError(f"{path}: cannot read the {what}: {err.strerror or err}") from None
+    if limit is not None and len(data) > limit:
+        part = f"the leading comment of the {what}" if comment else f"the {what}"
+        raise ConfigError(f"{path}: {part} is larger than {_size(limit)}, the most quadeso "
+                          f"reads (quadeso.scenario_file.MAX_FILE_BYTES); no scenario or "
+                          f"study needs more than a few kB")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start}); save "
+                          f"the {what} as UTF-8") from None
+    return text.removeprefix(BOM)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -559,8 +759,10 @@ def load_scenario(path: str | Path) -> Scenario:
     Raises
     ------
     ConfigError
-        For a file that cannot be read, is not TOML, has an unknown key or a value its record
-        refuses; the message names the file, the line and the dotted key.
+        For a file that cannot be read, is larger than :data:`MAX_FILE_BYTES`, is not UTF-8,
+        nests deeper than :data:`MAX_NESTING`, is not TOML, has an unknown key, a value its
+        record refuses or a setting its run would ignore (:func:`unused_setting`); the message
+        names the file, the line and the dotted key.
     """
     return loads_scenario(read_text(path), str(path))
 
@@ -661,7 +863,7 @@ def scenario_from_comment(text: str, name: str = "<comment>") -> Scenario:
         body.append(line[len(COMMENT_PREFIX):] if line.startswith(COMMENT_PREFIX) else "")
     if not text.startswith(COMMENT_PREFIX + "quadeso ") or not body:
         raise ConfigError(f"{name}: holds no scenario (no '# quadeso' comment at its top)")
-    return loads_scenario("\n".join(body) + "\n", name)
+    return loads_scenario("\n".join(body) + "\n", name, result=True)
 
 
 def embedded_scenario(path: str | Path, run: str | None = None) -> Scenario:
@@ -669,16 +871,15 @@ def embedded_scenario(path: str | Path, run: str | None = None) -> Scenario:
 
     ``.csv``: the leading comment; ``.json``: its ``scenario`` (or, with ``run``, its
     ``scenarios[run]``, as in ``tables.json``); anything else is read as a scenario file.
+    The scenario of a result is read as it ran; a scenario file is held to
+    :func:`unused_setting`.
     """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".csv":
-        return scenario_from_comment(read_text(path, "result file"), str(path))
+        return scenario_from_comment(read_text(path, "result file", comment=True), str(path))
     if suffix == ".json":
-        try:
-            data = json.loads(read_text(path, "result file"))
-        except json.JSONDecodeError as err:
-            raise ConfigError(f"{path}:{err.lineno}: not valid JSON: {err.msg}") from None
+        data = parse_json(read_text(path, "result file"), str(path))
         holder = data.get("scenarios", {}) if run is not None and isinstance(data, dict) \
             else data
         key = "scenario" if run is None else run

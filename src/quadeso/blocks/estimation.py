@@ -556,8 +556,16 @@ def check_step(settings: EstimatorSettings, dt: float, sample_period: float | No
     """Refuse a step at which the observer's discretization is unstable (ConfigError).
 
     For any estimator whose error poles sit at -omega on each axis (the ESO, the LDO), with
-    its ``axis`` and ``discretization``.
+    its ``axis`` and ``discretization``.  A discretization other than Euler is the observer's
+    own step at the control rate: continuous execution, which integrates the observer with
+    the plant, refuses it rather than ignore it.
     """
+    if sample_period is None and settings.discretization is not Discretization.EULER:
+        raise ConfigError(f"{settings.LABEL} discretization "
+                          f"{settings.discretization.value!r} is for sampled execution (the "
+                          f"observer's own step at the control rate); continuous execution "
+                          f"integrates the {settings.LABEL} with the plant: leave "
+                          f"discretization 'euler' or give a control_rate")
     for j in range(N_AXES):
         order, omega = settings.axis(j)
         if not order:

@@ -22,7 +22,7 @@ from quadeso.cli.common import EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, EXIT_USAGE, P
 from quadeso.errors import QuadesoError
 
 COMMANDS = ("reproduce", "simulate", "run", "study", "summarize", "interpretations",
-            "conditions", "compare", "report", "analyze", "bench")
+            "conditions", "compare", "tune", "report", "analyze", "bench")
 """Every command, in the order of ``quadeso --help``; ``quadeso.cli.NAME`` implements it with
 ``HELP``, ``add(parser)`` and ``run(args) -> exit code``."""
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from quadeso.blocks.control import CONTROLLERS
 from quadeso.cli.common import (
@@ -35,6 +36,15 @@ def add(p: argparse.ArgumentParser) -> None:
     p.add_argument("--omega-q", type=number("positive"), default=None, metavar="W",
                    help="observer bandwidth [rad/s] of every controller that runs one: the "
                         "ESO's omega_q, the LDO's lambda (default: each case's, the paper's 70)")
+    p.add_argument("--tuned", type=Path, default=None, metavar="DIR",
+                   help="judge the tuned controllers of DIR (the NAME.toml fragments of "
+                        "'quadeso tune') on held-out draws: mean and 95 %% interval of the "
+                        "tuning's objective, paired tests between neighbours; controllers "
+                        "without a fragment run their defaults")
+    p.add_argument("--held-out", type=int, default=None, metavar="N",
+                   help="with --tuned: held-out draws per case and controller (default 32)")
+    p.add_argument("--duration", type=number("positive"), default=None, metavar="S",
+                   help="with --tuned: duration of every run [s] (default: each case's)")
     add_out(p, "write compare.md, compare.csv, compare.json and one figure per case with the "
                "responses overlaid (default: print only)")
     add_json(p, "the rows")
@@ -62,6 +72,12 @@ def run(args: argparse.Namespace) -> int:
     from quadeso.output import atomic_write_text
     from quadeso.watch import ProgressBar
 
+    if args.tuned is not None:
+        return _judge(args)
+    if args.held_out is not None or args.duration is not None:
+        from quadeso.errors import ConfigError
+
+        raise ConfigError("--held-out and --duration judge tuned controllers: add --tuned DIR")
     metrics = args.metric or list(RANKED_METRICS + EXTRA_METRICS)
     check_metrics(metrics)
     controllers = args.controllers or list(CONTROLLERS)
@@ -113,5 +129,42 @@ def run(args: argparse.Namespace) -> int:
                                    zoom=ZOOM_SECONDS), out / f"{case.replace(':', '_')}_time.png")
         print(f"wrote compare.md, compare.csv, compare.json and the figures to {args.out}/")
     if args.json:  # last, so that a reader of the last line of stdout gets the JSON
+        print(json.dumps(json_safe({"rows": rows}), allow_nan=False))
+    return code
+
+
+def _judge(args: argparse.Namespace) -> int:
+    """``compare --tuned DIR``: every controller on held-out draws, ranked with intervals."""
+    from dataclasses import replace
+
+    from quadeso.compare import BUILTIN_CASES
+    from quadeso.errors import ConfigError
+    from quadeso.export import json_safe, write_json
+    from quadeso.output import atomic_write_text
+    from quadeso.tuning import format_judgement, judge, load_fragments
+    from quadeso.tuning.judge import DEFAULT_HELD_OUT
+
+    if args.metric is not None or args.omega_q is not None:
+        raise ConfigError("--tuned judges by the tuning's objective; --metric and --omega-q "
+                          "do not apply (the fragments hold each observer's bandwidth)")
+    fragments = load_fragments(args.tuned)
+    controllers = args.controllers or list(CONTROLLERS)
+    fragments = {k: v for k, v in fragments.items() if k in controllers}
+    draws = DEFAULT_HELD_OUT if args.held_out is None else replace(DEFAULT_HELD_OUT,
+                                                                   n=args.held_out)
+    cases = args.cases or list(BUILTIN_CASES)
+    out = prepare_out(args.out, ["judge.md", "judge.json"])
+    rows, code, elapsed = compute(out, lambda: judge(controllers, cases, fragments, draws,
+                                                     duration=args.duration))
+    text = format_judgement(rows)
+    if not args.json:
+        print(text)
+        print(f"\n{len(rows) * draws.n} held-out runs in {elapsed:.1f} s")
+    if out is not None:
+        atomic_write_text(out / "judge.md", text + "\n")
+        write_json({"tuned": str(args.tuned), "held_out": vars(draws), "rows": rows},
+                   out / "judge.json")
+        print(f"wrote judge.md and judge.json to {args.out}/")
+    if args.json:
         print(json.dumps(json_safe({"rows": rows}), allow_nan=False))
     return code

@@ -86,6 +86,7 @@ from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
 from quadeso.signal_names import SignalInfo
+from quadeso.tunable import Tunable
 from quadeso.validation import check_nonnegative, check_positive
 
 if TYPE_CHECKING:
@@ -161,6 +162,13 @@ class LinearADRC(ControllerParams):
 
     MODULE: ClassVar[str] = __name__
     LABEL: ClassVar[str] = "ADRC"
+    TUNABLE: ClassVar[tuple[Tunable, ...]] = (
+        Tunable("position_bandwidth", 0.3, 12.0, "rad/s", description="x, y, z loops"),
+        Tunable("position_observer_bandwidth", 1.0, 120.0, "rad/s",
+                description="x, y, z observers"),
+        Tunable("attitude_bandwidth", 4.0, 80.0, "rad/s", description="attitude loops"),
+        Tunable("attitude_observer_bandwidth", 10.0, 400.0, "rad/s",
+                description="attitude observers"))
 
     position_bandwidth: float = DEFAULT_POSITION_BANDWIDTH
     position_observer_bandwidth: float = OBSERVER_FACTOR * DEFAULT_POSITION_BANDWIDTH

@@ -17,6 +17,8 @@ torques until the next sample.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import TYPE_CHECKING, ClassVar
@@ -37,6 +39,7 @@ from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
 from quadeso.signal_names import SignalInfo
 from quadeso.states import S
+from quadeso.tunable import Tunable, tuned_fields
 from quadeso.validation import check_enum
 
 if TYPE_CHECKING:
@@ -109,6 +112,9 @@ class FeedbackLinearization(ControllerParams):
     """
 
     MODULE: ClassVar[str] = __name__
+    TUNABLE: ClassVar[tuple[Tunable, ...]] = (
+        Tunable("position_pole", 0.5, 12.0, "rad/s",
+                description="closed-loop pole p of x, y, z: K from (s + p)^4, G = p^4"),)
 
     compensate: bool = True
     gains: StateFeedbackGains = PAPER_GAINS
@@ -126,6 +132,22 @@ class FeedbackLinearization(ControllerParams):
                               f"{self.gains!r}")
         self.check_model("controller")
         object.__setattr__(self, "feedback", check_enum("feedback", self.feedback, Feedback))
+
+    def tuned(self, values: Mapping[str, float]) -> FeedbackLinearization:
+        """With ``position_pole`` p: K_x = K_y = K_z from (s + p)^4, G = p^4 (yaw kept)."""
+        if set(values) - {"position_pole"}:
+            return tuned_fields(self, values)  # refuses the unknown name
+        if not values:
+            return self
+        p = float(values["position_pole"])
+        row = (p**4, 4.0 * p**3, 6.0 * p**2, 4.0 * p)
+        gains = StateFeedbackGains((row, row, row, self.gains.k[3]),
+                                   (p**4, p**4, p**4, self.gains.g[3]))
+        return dataclasses.replace(self, gains=gains)
+
+    def tuning(self) -> dict[str, float]:
+        """``position_pole``: p with p^4 = K_x[0] (the pole of (s + p)^4 with that gain)."""
+        return {"position_pole": float(self.gains.k[0][0]) ** 0.25}
 
     @property
     def label(self) -> str:

@@ -51,8 +51,10 @@ The controller has no state of its own and reads no estimator.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
@@ -67,6 +69,7 @@ from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
 from quadeso.signal_names import SignalInfo
+from quadeso.tunable import Tunable
 from quadeso.validation import check_numbers, check_positive
 
 if TYPE_CHECKING:
@@ -232,6 +235,29 @@ class HoverLQR(ControllerParams):
 
     MODULE: ClassVar[str] = __name__
     LABEL: ClassVar[str] = "LQR"
+    TUNABLE: ClassVar[tuple[Tunable, ...]] = (
+        Tunable("position_weight", 0.01, 1000.0, "",
+                description="factor on Q's x, y, z entries and their rates (Bryson's: 1)"),
+        Tunable("attitude_weight", 0.01, 1000.0, "",
+                description="factor on Q's roll, pitch, yaw entries and their rates"))
+
+    def tuned(self, values: Mapping[str, float]) -> HoverLQR:
+        """With ``position_weight`` and ``attitude_weight``: Bryson's Q scaled per block."""
+        unknown = sorted(set(values) - {t.name for t in self.TUNABLE})
+        if unknown:
+            raise ConfigError(f"HoverLQR has no tunable {unknown[0]!r}; its tunables: "
+                              f"position_weight, attitude_weight")
+        scale = self.tuning()
+        scale.update({k: float(v) for k, v in values.items()})
+        q = tuple(w * scale["position_weight" if i < 6 else "attitude_weight"]
+                  for i, w in enumerate(DEFAULT_STATE_WEIGHTS))
+        return dataclasses.replace(self, state_weights=q)
+
+    def tuning(self) -> dict[str, float]:
+        """Each block's factor over Bryson's Q (the mean ratio of its entries)."""
+        ratio = [w / d for w, d in zip(self.state_weights, DEFAULT_STATE_WEIGHTS, strict=True)]
+        return {"position_weight": float(np.mean(ratio[:6])),
+                "attitude_weight": float(np.mean(ratio[6:]))}
 
     state_weights: tuple[float, ...] = DEFAULT_STATE_WEIGHTS
     input_weights: tuple[float, ...] = DEFAULT_INPUT_WEIGHTS

@@ -44,6 +44,7 @@ from quadeso.blocks.estimation import RK4_REAL_STABILITY_LIMIT
 from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
 from quadeso.signal_names import SignalInfo
+from quadeso.tunable import Tunable
 from quadeso.validation import check_positive
 
 if TYPE_CHECKING:
@@ -96,6 +97,10 @@ class CascadedPID(ControllerParams):
 
     MODULE: ClassVar[str] = __name__
     LABEL: ClassVar[str] = "PID"
+    TUNABLE: ClassVar[tuple[Tunable, ...]] = (
+        Tunable("position_bandwidth", 0.3, 12.0, "rad/s", description="x, y, z loops"),
+        Tunable("attitude_bandwidth", 4.0, 80.0, "rad/s", description="roll and pitch loops"),
+        Tunable("yaw_bandwidth", 0.3, 12.0, "rad/s", description="yaw loop"))
 
     position_bandwidth: float = 3.0
     attitude_bandwidth: float = 20.0

@@ -79,6 +79,7 @@ from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
 from quadeso.signal_names import SignalInfo
+from quadeso.tunable import Tunable
 from quadeso.validation import check_enum, check_positive
 
 if TYPE_CHECKING:
@@ -165,6 +166,11 @@ class GeometricSE3(ControllerParams):
 
     MODULE: ClassVar[str] = __name__
     LABEL: ClassVar[str] = "SE3"
+    TUNABLE: ClassVar[tuple[Tunable, ...]] = (
+        Tunable("position_gain", 0.1, 100.0, "N/m", description="k_x"),
+        Tunable("velocity_gain", 0.05, 50.0, "N s/m", description="k_v"),
+        Tunable("attitude_gain", 0.05, 20.0, "N m/rad", description="k_R"),
+        Tunable("rate_gain", 0.005, 2.0, "N m s/rad", description="k_Omega"))
 
     position_gain: float = DEFAULT_POSITION_GAIN
     velocity_gain: float = DEFAULT_VELOCITY_GAIN

@@ -1,0 +1,79 @@
+"""What a tuning minimises: one metric over the training runs, under shared constraints.
+
+Every controller is scored by the same rule on the same runs.  The cost of a run that
+reached its final time is the sum over x, y and z of the chosen metric, plus
+``effort_weight`` times the sum of the per-axis effort, plus ``saturation_weight`` per second
+beyond ``max_saturated_s`` that a rotor spent at a limit.  A run that failed (flipped,
+diverged, singular) costs ``failure_cost`` times 2 - t_stop / duration: more than any run
+that flew, and less the longer it flew, so that a search can climb out of failing regions.
+The objective is the mean cost over the runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Any
+
+import numpy as np
+
+from quadeso.validation import check_enum, check_nonnegative, check_positive
+
+
+class Metric(StrEnum):
+    """The metric an objective sums over x, y and z (see :class:`quadeso.result.Metrics`)."""
+
+    IAE = "iae"
+    ISE = "ise"
+    ITAE = "itae"
+    RMS = "rms"
+
+
+@dataclass(frozen=True)
+class Objective:
+    """The cost of each run of a tuning, and what it is constrained by.
+
+    Attributes
+    ----------
+    metric : Metric
+        Summed over x, y, z (default IAE).
+    max_saturated_s : float
+        Time a rotor may spend at a limit in one run before it costs [s].
+    saturation_weight : float
+        Cost per second beyond ``max_saturated_s``.
+    effort_weight : float
+        Weight of the controller's per-axis effort int v^2 (0: none; its units differ
+        between controllers, so it serves a tuning of one controller, not a comparison).
+    failure_cost : float
+        Cost scale of a run that failed (see the module's text).
+    """
+
+    metric: Metric = Metric.IAE
+    max_saturated_s: float = 1.0
+    saturation_weight: float = 10.0
+    effort_weight: float = 0.0
+    failure_cost: float = 1000.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "metric", check_enum("objective metric", self.metric, Metric))
+        for name in ("max_saturated_s", "saturation_weight", "effort_weight"):
+            object.__setattr__(self, name, check_nonnegative(name, getattr(self, name)))
+        object.__setattr__(self, "failure_cost", check_positive("failure_cost",
+                                                                self.failure_cost))
+
+    def costs(self, result: Any, duration: np.ndarray) -> np.ndarray:
+        """The cost of each run of a :class:`quadeso.batch.BatchResult` (see the module)."""
+        value = np.sum(getattr(result, self.metric.value)[:, :3], axis=1)
+        if self.effort_weight:
+            value = value + self.effort_weight * np.sum(result.effort[:, :3], axis=1)
+        over = np.nan_to_num(result.saturated_s, nan=0.0) - self.max_saturated_s
+        value = value + self.saturation_weight * np.maximum(over, 0.0)
+        failed = self.failure_cost * (2.0 - np.minimum(result.t_stop / duration, 1.0))
+        ok = result.ok & np.isfinite(value)
+        return np.where(ok, value, failed)
+
+    def spec(self) -> dict[str, Any]:
+        """As plain data (what a tuning's record holds)."""
+        return {"metric": self.metric.value, "max_saturated_s": self.max_saturated_s,
+                "saturation_weight": self.saturation_weight,
+                "effort_weight": self.effort_weight, "failure_cost": self.failure_cost}
