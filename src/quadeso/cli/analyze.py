@@ -46,9 +46,9 @@ def add(p: argparse.ArgumentParser) -> None:
 
 
 MAX_BAND_RATIO = 1e6
-"""Widest disturbance band, hi / lo: the worst frequency is searched on a fixed number of
-points spread over the band (64 in :func:`quadeso.linear.tradeoff`), which miss the peak of
-the rejection by up to 2 % at 6 decades, 6 % at 10 and 99 % at 150."""
+"""Widest disturbance band, hi / lo: the search for the worst frequency of the band
+(:func:`quadeso.linear.peak_gain`, a grid refined around its maxima) is tested to find the
+peak within 1e-6 up to 6 decades."""
 
 MAX_BODE_OMEGA = 1e5
 """Largest ``--omega-q`` [rad/s]: with the ESO's gains up to omega^5, the double-precision
@@ -62,8 +62,8 @@ def _check_inputs(args: argparse.Namespace, estimated: bool) -> list:
     lo, hi = args.band  # lo > hi: quadeso.linear.tradeoff refuses it
     if hi / lo > MAX_BAND_RATIO:
         raise ConfigError(f"--band {lo:g} {hi:g} spans more than {MAX_BAND_RATIO:g} (HI/LO = "
-                          f"{hi / lo:.3g}): the worst frequency is searched on 64 points of the "
-                          f"band, which would miss it; give the band the disturbance occupies")
+                          f"{hi / lo:.3g}): the search for the worst frequency is tested up to "
+                          f"6 decades; give the band the disturbance occupies")
     too_fast = [w for w in args.omega_q if w > MAX_BODE_OMEGA]
     if too_fast:
         raise ConfigError(f"--omega-q {' '.join(f'{w:g}' for w in too_fast)}: above "
@@ -77,29 +77,11 @@ def _check_inputs(args: argparse.Namespace, estimated: bool) -> list:
     return designs
 
 
-_ROW_FIELDS = (("rejection", "the disturbance's gain", ("band",)),
-               ("disturbance_rms", "the RMS error from the disturbance", ("band", "accel")),
-               ("noise_rms", "the RMS error from the noise", ("noise", "rate")),
-               ("total_rms", "the total RMS error", ("band", "accel", "noise", "rate")),
-               ("noise_v_rms", "the RMS of v from the noise", ("noise", "rate")))
-
-
-def _check_rows(rows: list, args: argparse.Namespace) -> None:
-    """ConfigError naming the first quantity of the trade-off that is not finite."""
-    import math
-
-    def option(name: str) -> str:
-        value = getattr(args, name)
-        shown = " ".join(f"{v:g}" for v in value) if isinstance(value, list) else f"{value:g}"
-        return f"--{name} {shown}"
-
-    for row in rows:
-        for field, what, options in _ROW_FIELDS:
-            value = getattr(row, field)
-            if not math.isfinite(value):
-                raise ConfigError(f"{what} at omega_q = {row.omega:g} rad/s is {value}: the "
-                                  f"linear model overflows double precision with "
-                                  f"{', '.join(option(o) for o in options)}")
+def _option(args: argparse.Namespace, name: str) -> str:
+    """The option of an input of :func:`quadeso.linear.tradeoff` as given, e.g. --band 1 3."""
+    value = getattr(args, name)
+    shown = " ".join(f"{v:g}" for v in value) if isinstance(value, list) else f"{value:g}"
+    return f"--{name} {shown}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -113,7 +95,13 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from quadeso.export import json_safe, write_json
-    from quadeso.linear import AUTHORITY_SIGMAS, rotor_authority, suggest, tradeoff
+    from quadeso.linear import (
+        AUTHORITY_SIGMAS,
+        TradeoffOverflowError,
+        rotor_authority,
+        suggest,
+        tradeoff,
+    )
     from quadeso.output import atomic_write_text
 
     if args.out is not None:
@@ -121,11 +109,11 @@ def run(args: argparse.Namespace) -> int:
     estimated = args.feedback == "estimated"
     designs = _check_inputs(args, estimated)
     authority = rotor_authority() if args.authority is None else args.authority
-    # An overflow is reported once, by _check_rows, not as numpy's warnings on stderr.
-    with np.errstate(all="ignore"):
+    try:  # tradeoff refuses a quantity that is not finite, naming the inputs it grows with
         rows = tradeoff(args.noise, args.rate, tuple(args.band), args.accel,
                         estimated=estimated, authority=authority)
-    _check_rows(rows, args)
+    except TradeoffOverflowError as err:  # reworded with the options
+        raise ConfigError(err.describe(lambda name: _option(args, name))) from None
     best = suggest(rows)
     result = {"noise_m": args.noise, "rate_hz": args.rate, "band_rad_s": list(args.band),
               "accel_m_s2": args.accel, "feedback": args.feedback, "authority_m_s4": authority,
