@@ -49,7 +49,7 @@ def add(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Tune each controller in turn, writing its files as soon as it is done."""
     from quadeso.blocks.control import CONTROLLERS
-    from quadeso.errors import ConfigError, Interrupted
+    from quadeso.errors import ConfigError
     from quadeso.tuning import Draws, Objective, Search, Training, tune, write_tuning
     from quadeso.tuning.files import fragment
     from quadeso.tuning.space import Space
@@ -70,9 +70,17 @@ def run(args: argparse.Namespace) -> int:
     search = Search(**{k: v for k, v in (("generations", args.generations),
                                          ("popsize", args.popsize), ("seed", args.seed))
                        if v is not None})
-    bases = {name: training.bases(name) for name in names}  # every case checked first
-    for name in names:
+    bases = {}
+    for name in names:  # every case checked first; with "all", one that cannot run is named
+        try:
+            bases[name] = training.bases(name)
+        except ConfigError as err:
+            if "all" not in args.controller:
+                raise
+            print(f"{name}: not applicable to these cases: {err}", file=sys.stderr)
+            continue
         Space.of(bases[name][0][1])
+    names = list(bases)
     figures = not args.no_figures
     if figures:
         require_figures("the convergence figures (skip them with --no-figures)")
@@ -89,8 +97,6 @@ def run(args: argparse.Namespace) -> int:
                                                              bar.note(f"best {g.best:.4g}"))))
         finally:
             bar.close()
-        if code:  # interrupted: compute returned the partial result
-            result = result.partial if isinstance(result, Interrupted) else result
         spec = {"controller": name, "training": training.spec(),
                 "objective": objective.spec(), "search": vars(search)}
         untuned = bases[name][0][1]

@@ -238,8 +238,11 @@ def tune(controller: str, training: Training | None = None,
         start_cost, n = evaluate(space, bases, training.draws, Role.TRAINING, objective,
                                  x0[None, :])
         runs += n
+        # maxstd: no cap on the step sizes (the bounds hold the search in the cube; pycma's
+        # cap derived from them fails in one dimension).
         opts = {"bounds": [0.0, 1.0], "seed": search.seed, "verbose": -9,
-                "maxiter": search.generations, "tolfun": 0.0, "tolx": 1e-6}
+                "maxiter": search.generations, "tolfun": 0.0, "tolx": 1e-6,
+                "maxstd": math.inf}
         if search.popsize is not None:
             opts["popsize"] = search.popsize
         # pycma draws its samples through ``randn``: a generator of the search's own, which
