@@ -161,6 +161,24 @@ CLI_CASES = [
     cli(["interpretations", "--out", "{tmp}/file.txt"], 2, "file.txt"),
     cli(["interpretations", "--out", "{tmp}/md_taken"], 2, "interpretations.md"),
     cli(["simulate", "--out", "{tmp}/new/deeper", "--dt", "1e-9"], 2, "memory budget"),
+    # studies and tuning: nothing is written before the checks
+    cli(["study", "{tmp}/study.toml", "--scheduler", "garbage", "--out", "{tmp}/s"], 2,
+        "scheduler must be the address of a Dask scheduler"),
+    cli(["study", "{tmp}/study.toml", "--scheduler", "", "--out", "{tmp}/s"], 2,
+        "scheduler must be the address"),
+    cli(["study", "{tmp}/study.toml", "--rerun-bad", "--out", "{tmp}/s"], 2, "add --resume"),
+    cli(["study", "{tmp}/study_big.toml", "--out", "{tmp}/s"], 2, "a study holds at most"),
+    cli(["study", "{tmp}/study_bad.toml", "--out", "{tmp}/s"], 2, "plant.mass"),
+    cli(["study", "{tmp}/study.toml", "--connect-timeout", "0", "--out", "{tmp}/s"], 2,
+        "--connect-timeout"),
+    cli(["summarize", "{tmp}/file.txt"], 2, "is not a folder"),
+    cli(["summarize", "{tmp}/dataset"], 2, "not a quadeso study manifest"),
+    cli(["summarize", "{tmp}/nowhere"], 2, "no study dataset"),
+    cli(["tune", "--controller", "pid"], 2, "needs --out"),
+    cli(["tune", "--controller", "pid", "--popsize", "1", "--out", "{tmp}/t"], 2, "popsize"),
+    cli(["tune", "--controller", "sf-ldo", "--cases", "hover:realistic", "--out", "{tmp}/t"],
+        2, "LDO"),
+    cli(["compare", "--held-out", "4"], 2, "add --tuned"),
     cli(["simulate", "--out", "{tmp}/new", "--engine", "solve_ivp", *SAMPLED], 2,
         "solve_ivp"),
     # analysis and comparison
@@ -193,6 +211,12 @@ CLI_CASES = [
 def layout(tmp_path: Path) -> Path:
     """A folder with a file and with planned output names taken by folders."""
     (tmp_path / "file.txt").write_text("not a folder\n")
+    study = '[base]\nduration = 0.05\n[grid]\n"plant.mass" = [0.6, 0.65]\n'
+    (tmp_path / "study.toml").write_text(study)
+    (tmp_path / "study_big.toml").write_text(study + "[study]\nseeds = 1000000000\n")
+    (tmp_path / "study_bad.toml").write_text(study.replace("0.65", "-1.0"))
+    (tmp_path / "dataset").mkdir()
+    (tmp_path / "dataset" / "_study.json").write_text("[]")
     for folder, name in (("csv_taken", "hover_sf-eso.csv"), ("png_taken", "hover_pid_time.png"),
                          ("fig_taken", "fig2_hover.png"), ("json_taken", "tables.json"),
                          ("md_taken", "interpretations.md")):
