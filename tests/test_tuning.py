@@ -30,6 +30,7 @@ from quadeso.tuning import (
     load_fragment,
     load_fragments,
     paired_p,
+    trained_cases,
     tune,
     with_nominal_model,
     write_tuning,
@@ -209,6 +210,13 @@ def test_judging_ranks_by_mean_cost_keeps_failures_and_applies_fragments():
         "flipped"]
     assert bad[0]["cost"] > Objective().failure_cost / 3  # the failed run is in the mean
     assert "1/3" in format_judgement(bad)
+    # a controller that cannot run a case is refused, or listed as not applicable
+    with pytest.raises(ConfigError, match="LDO"):
+        judge(["sf-ldo"], ["hover:realistic"], {}, draws, duration=1.0)
+    rows = judge(["sf-ldo", "pid"], ["hover:realistic"], {}, Draws(n=2), duration=1.0,
+                 skip_refused=True)
+    assert [r["controller"] for r in rows] == ["pid", "sf-ldo"] and rows[1]["rank"] is None
+    assert "| - | sf-ldo | - | not applicable |" in format_judgement(rows)
 
 
 # ------------------------------------------------------------------------------------------
@@ -269,6 +277,10 @@ def test_tune_and_compare_tuned_from_the_command_line(tmp_path, capsys, still_ho
                  "hover", "--held-out", "2", "--duration", "2"])
     text = capsys.readouterr().out
     assert code == 0 and "held-out draws: 2" in text and "| yes |" in text
+    assert trained_cases(out) == [str(still_hover)]  # the default cases of a judgement
+    code = main(["compare", "--tuned", str(out), "--held-out", "2", "--duration", "1"])
+    text = capsys.readouterr().out
+    assert code == 0 and "**still**" in text and text.count("| yes |") == 2
 
 
 @pytest.mark.parametrize("argv,words", [

@@ -38,9 +38,10 @@ def add(p: argparse.ArgumentParser) -> None:
                         "ESO's omega_q, the LDO's lambda (default: each case's, the paper's 70)")
     p.add_argument("--tuned", type=Path, default=None, metavar="DIR",
                    help="judge the tuned controllers of DIR (the NAME.toml fragments of "
-                        "'quadeso tune') on held-out draws: mean and 95 %% interval of the "
-                        "tuning's objective, paired tests between neighbours; controllers "
-                        "without a fragment run their defaults")
+                        "'quadeso tune') on held-out draws of their training cases (or "
+                        "--cases): mean and 95 %% interval of the tuning's objective, paired "
+                        "tests between neighbours; controllers without a fragment run their "
+                        "defaults")
     p.add_argument("--held-out", type=int, default=None, metavar="N",
                    help="with --tuned: held-out draws per case and controller (default 32)")
     p.add_argument("--duration", type=number("positive"), default=None, metavar="S",
@@ -142,7 +143,7 @@ def _judge(args: argparse.Namespace) -> int:
     from quadeso.export import json_safe, write_json
     from quadeso.output import atomic_write_text
     from quadeso.tuning import format_judgement, judge, load_fragments
-    from quadeso.tuning.judge import DEFAULT_HELD_OUT
+    from quadeso.tuning.judge import DEFAULT_HELD_OUT, trained_cases
 
     if args.metric is not None or args.omega_q is not None:
         raise ConfigError("--tuned judges by the tuning's objective; --metric and --omega-q "
@@ -152,14 +153,16 @@ def _judge(args: argparse.Namespace) -> int:
     fragments = {k: v for k, v in fragments.items() if k in controllers}
     draws = DEFAULT_HELD_OUT if args.held_out is None else replace(DEFAULT_HELD_OUT,
                                                                    n=args.held_out)
-    cases = args.cases or list(BUILTIN_CASES)
+    cases = args.cases or trained_cases(args.tuned) or list(BUILTIN_CASES)
     out = prepare_out(args.out, ["judge.md", "judge.json"])
     rows, code, elapsed = compute(out, lambda: judge(controllers, cases, fragments, draws,
-                                                     duration=args.duration))
+                                                     duration=args.duration,
+                                                     skip_refused=not args.controllers))
     text = format_judgement(rows)
     if not args.json:
         print(text)
-        print(f"\n{len(rows) * draws.n} held-out runs in {elapsed:.1f} s")
+        runs = sum(1 for r in rows if r["rank"] is not None) * draws.n
+        print(f"\n{runs} held-out runs in {elapsed:.1f} s")
     if out is not None:
         atomic_write_text(out / "judge.md", text + "\n")
         write_json({"tuned": str(args.tuned), "held_out": vars(draws), "rows": rows},

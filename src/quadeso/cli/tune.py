@@ -100,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
         spec = {"controller": name, "training": training.spec(),
                 "objective": objective.spec(), "search": vars(search)}
         untuned = bases[name][0][1]
-        paths = write_tuning(result, untuned, spec, out.path, figure=figures)
+        paths = write_tuning(result, untuned, spec, out.path, figure=figures,
+                             shown=str(args.out))
         tuned = fragment(result, untuned)
         print(f"{name}: cost {result.cost:.5g} (defaults {result.start_cost:.5g}) after "
               f"{len(result.history)} generations, {result.runs} runs in "

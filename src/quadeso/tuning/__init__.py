@@ -12,7 +12,14 @@
 
 from quadeso.tuning.draws import Draws, Role, disjoint, with_nominal_model
 from quadeso.tuning.files import apply_fragment, fragment, load_fragment, write_tuning
-from quadeso.tuning.judge import format_judgement, interval, judge, load_fragments, paired_p
+from quadeso.tuning.judge import (
+    format_judgement,
+    interval,
+    judge,
+    load_fragments,
+    paired_p,
+    trained_cases,
+)
 from quadeso.tuning.objective import Metric, Objective
 from quadeso.tuning.run import Generation, Search, Training, TuneResult, evaluate, tune
 from quadeso.tuning.space import Parameter, Space
@@ -20,4 +27,5 @@ from quadeso.tuning.space import Parameter, Space
 __all__ = ["Draws", "Generation", "Metric", "Objective", "Parameter", "Role", "Search",
            "Space", "Training", "TuneResult", "apply_fragment", "disjoint", "evaluate",
            "format_judgement", "fragment", "interval", "judge", "load_fragment",
-           "load_fragments", "paired_p", "tune", "with_nominal_model", "write_tuning"]
+           "load_fragments", "paired_p", "trained_cases", "tune", "with_nominal_model",
+           "write_tuning"]

@@ -83,8 +83,11 @@ def apply_fragment(scenario: Scenario, tables: Mapping[str, Mapping[str, Any]],
 
 
 def write_tuning(result: Any, untuned: Scenario, spec: Mapping[str, Any], out: Path,
-                 figure: bool = True) -> list[Path]:
-    """Write NAME.toml, NAME.json, NAME_history.csv (and NAME_convergence.png) into ``out``."""
+                 figure: bool = True, shown: str | None = None) -> list[Path]:
+    """Write NAME.toml, NAME.json, NAME_history.csv (and NAME_convergence.png) into ``out``.
+
+    ``shown``: the folder as the user named it (default ``out``), for the fragment's comment.
+    """
     from quadeso import __version__
     from quadeso.export import write_json
     from quadeso.output import atomic_write_text
@@ -93,7 +96,7 @@ def write_tuning(result: Any, untuned: Scenario, spec: Mapping[str, Any], out: P
     note = (f"{name} tuned by quadeso {__version__}: cost {result.cost:.6g} (defaults "
             f"{result.start_cost:.6g}) on {', '.join(spec['training']['cases'])}, "
             f"{spec['training']['draws']['n']} training draws each\n"
-            f"apply with: quadeso compare --tuned {out}")
+            f"apply with: quadeso compare --tuned {shown or out}")
     paths = [atomic_write_text(out / f"{name}.toml", fragment_text(result, untuned, note))]
     record = {"quadeso_version": __version__, **spec, "values": result.values,
               "cost": result.cost, "start_cost": result.start_cost, "runs": result.runs,

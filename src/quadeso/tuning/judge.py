@@ -88,12 +88,14 @@ class Judged:
 def judge(controllers: Sequence[str], cases: Sequence[str],
           fragments: Mapping[str, Mapping[str, Any]] | None = None,
           draws: Draws = DEFAULT_HELD_OUT, objective: Objective | None = None,
-          duration: float | None = None) -> list[dict[str, Any]]:
+          duration: float | None = None, skip_refused: bool = False) -> list[dict[str, Any]]:
     """Every controller on the held-out draws of every case, ranked per case.
 
     ``fragments``: controller name -> the tables of its tuned fragment (see
     :func:`quadeso.tuning.files.load_fragment`); a controller without one runs its defaults
-    and is marked untuned.  Returns one row per (case, controller), ranked within each case,
+    and is marked untuned.  A controller that cannot run a case is refused (ConfigError),
+    or with ``skip_refused`` listed last with ``rank`` None and its reason.  Returns one row
+    per (case, controller), ranked within each case,
     with ``rank``, the mean cost and its 95 % interval, the mean metric over the runs that
     flew and its interval, the failures, and ``p_next``: the paired test against the next
     controller in the ranking.
@@ -109,14 +111,26 @@ def judge(controllers: Sequence[str], cases: Sequence[str],
     if unknown:
         raise ConfigError(f"a tuned fragment for {unknown[0]!r}, which is not compared")
     built = []
+    refused: dict[str, list[dict[str, Any]]] = {}
     for case in cases_of(list(cases)):  # every scenario is built before any runs
         for name in controllers:
-            sc = with_nominal_model(case.build(name))
+            try:
+                sc = with_nominal_model(case.build(name))
+            except ConfigError as err:
+                if not skip_refused:
+                    raise
+                refused.setdefault(case.name, []).append(
+                    {"case": case.name, "controller": name, "rank": None,
+                     "reason": str(err), "tuned": name in fragments})
+                continue
             if name in fragments:
                 sc = apply_fragment(sc, fragments[name], f"{name} (tuned)")
             if duration is not None:
                 sc = sc.with_(duration=duration)
             built.append((case.name, name, sc))
+    if not built:
+        raise ConfigError("no controller can run these cases: "
+                          + "; ".join(r["reason"] for rows in refused.values() for r in rows))
     rows = []
     by_case: dict[str, list[Judged]] = {}
     for case, name, sc in built:
@@ -134,6 +148,7 @@ def judge(controllers: Sequence[str], cases: Sequence[str],
             nxt = judged[rank] if rank < len(judged) else None
             row["p_next"] = paired_p(j.costs, nxt.costs) if nxt is not None else None
             rows.append(row)
+        rows += refused.get(judged[0].case, [])
     return rows
 
 
@@ -141,10 +156,14 @@ def format_judgement(rows: Sequence[dict[str, Any]], metric: str = "iae") -> str
     """Markdown tables of :func:`judge`'s rows, one per case."""
     out = []
     for case in dict.fromkeys(r["case"] for r in rows):
-        out += [f"**{case}** (held-out draws: {rows[0]['n']} per controller)", "",
+        n = next(r["n"] for r in rows if r["rank"] is not None)
+        out += [f"**{case}** (held-out draws: {n} per controller)", "",
                 f"| rank | controller | tuned | cost (mean +- 95 %) | {metric} x+y+z of the "
                 f"runs that flew | failed | vs next |", "|---|---|---|---|---|---|---|"]
         for r in (r for r in rows if r["case"] == case):
+            if r["rank"] is None:
+                out.append(f"| - | {r['controller']} | - | not applicable | - | - | - |")
+                continue
             p = r["p_next"]
             vs = "-" if p is None or math.isnan(p) else (
                 f"differs (p = {p:.2g})" if p < SIGNIFICANCE else f"not significant "
@@ -172,3 +191,23 @@ def load_fragments(folder: str | Path) -> dict[str, dict[str, Any]]:
         raise ConfigError(f"{folder}: holds no tuned fragment (NAME.toml for a controller "
                           f"NAME of {', '.join(CONTROLLERS)})")
     return out
+
+
+def trained_cases(folder: str | Path) -> list[str]:
+    """The training cases recorded by the tunings of ``folder`` (their ``NAME.json``), in order.
+
+    The cases a judgement holds out draws of when none are named.
+    """
+    from quadeso.tuning.files import read_record
+
+    cases: dict[str, None] = {}
+    for name in load_fragments(folder):
+        path = Path(folder) / f"{name}.json"
+        if path.is_file():
+            record = read_record(path)
+            try:
+                cases.update(dict.fromkeys(record["training"]["cases"]))
+            except (KeyError, TypeError):
+                raise ConfigError(f"{path}: a tuning record without its training cases") \
+                    from None
+    return list(cases)
