@@ -467,3 +467,42 @@ def test_any_one_change_of_a_study_changes_its_identity_and_is_named(spec, data)
     named = [p for p in path if p and first_difference(spec, changed).startswith(p + ":")]
     assert named, first_difference(spec, changed)
     assert _hash(json.loads(json.dumps(spec))) == _hash(spec)  # a JSON round trip keeps it
+
+
+# ------------------------------------------------------------------------------------------
+# Property: any study file is a Study or one ConfigError, never another exception
+
+
+VALUE = hs.one_of(hs.integers(-2**70, 2**70), hs.floats(allow_nan=True), hs.booleans(),
+                  hs.text(max_size=4), hs.lists(hs.floats(-10, 10), max_size=3))
+KEYS = hs.sampled_from(["estimator.omega_q", "plant.mass", "seed", "controller", "bogus",
+                        "plant.mass.x", "dt", "duration", "controller.kind", "",
+                        "disturbance.tx.terms[0].phase", "sensors"])
+SECTIONS = hs.fixed_dictionaries({}, optional={
+    "grid": hs.dictionaries(KEYS, hs.one_of(hs.lists(VALUE, max_size=3), VALUE), max_size=3),
+    "zip": hs.lists(hs.dictionaries(KEYS, hs.lists(VALUE, max_size=3), max_size=2),
+                    max_size=2),
+    "random": hs.fixed_dictionaries({}, optional={
+        "draws": VALUE, "seed": VALUE, "vary": hs.dictionaries(KEYS, hs.fixed_dictionaries(
+            {"distribution": hs.sampled_from(["uniform", "normal", "log-uniform", "beta"])},
+            optional={"low": VALUE, "high": VALUE, "mean": VALUE, "std": VALUE}),
+            max_size=2)}),
+    "study": hs.fixed_dictionaries({}, optional={"chunk": VALUE, "seeds": hs.one_of(
+        VALUE, hs.lists(hs.integers(-5, 2**64), max_size=3))})})
+
+
+@given(sections=SECTIONS)
+@settings(max_examples=150, deadline=None)
+def test_any_study_file_is_a_study_or_one_config_error(sections):
+    data = {"base": scenario_to_dict(BASE), **sections}
+    try:
+        text_ = tomli_w.dumps(data)
+    except (TypeError, ValueError):  # not TOML (NaN keys, ...): nothing to read
+        return
+    try:
+        study = study_from_text(text_, "prop.toml")
+    except ConfigError as err:
+        assert "\n" not in str(err) and str(err)
+        return
+    assert 1 <= len(study) <= MAX_SCENARIOS
+    study.point(len(study) - 1)  # the last point exists
