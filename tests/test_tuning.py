@@ -203,8 +203,10 @@ def test_judging_ranks_by_mean_cost_keeps_failures_and_applies_fragments():
     assert [r["rank"] for r in rows] == [1, 2]
     assert rows[0]["cost"] <= rows[1]["cost"] and rows[0]["p_next"] is not None
     assert all(r["n"] == 3 and r["failures"] == 0 and not r["tuned"] for r in rows)
-    # the shipped PID flips in some realistic hovers: those runs are counted, not dropped
-    fragment = {"controller": {"kind": "pid", "yaw_bandwidth": 3.0}}
+    # the earlier hand-picked PID (3, 20, 3 rad/s) flips in some realistic hovers: those runs
+    # are counted, not dropped
+    fragment = {"controller": {"kind": "pid", "position_bandwidth": 3.0,
+                               "attitude_bandwidth": 20.0, "yaw_bandwidth": 3.0}}
     bad = judge(["pid"], ["hover:realistic"], {"pid": fragment}, draws, duration=3.0)
     assert bad[0]["tuned"] and bad[0]["failures"] == 1 and bad[0]["failed_status"] == [
         "flipped"]

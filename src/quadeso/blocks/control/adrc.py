@@ -48,9 +48,9 @@ with the lag modelled, its slowest damping is 0.32, and 0.28 when the plant has 
 Defaults, and the rule of each:
 
 * ``position_bandwidth`` w_c = 3 rad/s: the paper's outer loop speed (its state feedback puts
-  all poles at -3, (s + 3)^4; the PID's omega_p is the same);
-* ``attitude_bandwidth`` = 20 rad/s: the separation rule of the PID and SE(3) controllers,
-  the attitude loop several times faster than the position loop;
+  all poles at -3, (s + 3)^4);
+* ``attitude_bandwidth`` = 20 rad/s: the separation rule of SE(3), the attitude loop several
+  times faster than the position loop;
 * ``position_observer_bandwidth`` and ``attitude_observer_bandwidth``: 5 times the loop's w_c
   (15 and 100 rad/s), the usual rule of the bandwidth parameterization (observer 3 to 10
   times faster than the feedback);

@@ -86,6 +86,10 @@ class CascadedPID(ControllerParams):
         times omega_p).
     yaw_bandwidth : float
         omega_psi [rad/s].
+
+    The default bandwidths, 2, 14 and 3.5 rad/s, are the realistic tuning of
+    ``tuned/realistic/pid.toml`` (2.08, 14.1, 3.73) rounded: they fly the realistic hover and
+    circle, where the earlier hand-picked 3, 20 and 3 rad/s flip over in the hover.
     max_tilt : float
         Limit of the roll and pitch targets [rad].  The paper's disturbance (31) needs about
         50 degrees of tilt to be balanced on 0.6 kg, hence the default of 1.2 rad.
@@ -102,9 +106,9 @@ class CascadedPID(ControllerParams):
         Tunable("attitude_bandwidth", 4.0, 80.0, "rad/s", description="roll and pitch loops"),
         Tunable("yaw_bandwidth", 0.3, 12.0, "rad/s", description="yaw loop"))
 
-    position_bandwidth: float = 3.0
-    attitude_bandwidth: float = 20.0
-    yaw_bandwidth: float = 3.0
+    position_bandwidth: float = 2.0
+    attitude_bandwidth: float = 14.0
+    yaw_bandwidth: float = 3.5
     max_tilt: float = 1.2
     feedforward: bool = True
     model: QuadrotorParams | None = None

@@ -49,9 +49,9 @@ the inertia (I_x / 0.0820 kg m^2) would give the roll loop I_x s^2 + k_Omega s +
 -4.0 and -27.0 rad/s; with Omega_d = 0 the slow one sits on the position loop's 4 rad/s and a
 1 cm hover step then oscillates without decay (about 4.3 rad/s, 0.6 cm amplitude).  So the
 attitude gains are set by a separation rule instead: the roll and pitch loops critically damped
-at omega_a = 20 rad/s, five times the position loop's natural frequency (the PID's attitude
-bandwidth), k_R = I_x omega_a^2 = 2.318 N m and k_Omega = 2 I_x omega_a = 0.2318 N m s (the yaw
-loop, with I_z, then has natural frequency 15 rad/s and damping 0.75).
+at omega_a = 20 rad/s, five times the position loop's natural frequency, k_R = I_x omega_a^2 =
+2.318 N m and k_Omega = 2 I_x omega_a = 0.2318 N m s (the yaw loop, with I_z, then has natural
+frequency 15 rad/s and damping 0.75).
 
 Limits.  Away from the paper's assumptions (bounded errors), the desired force is kept pointing
 up and within ``max_tilt`` of the vertical: F_z >= :data:`MIN_VERTICAL_FRACTION` m g and the
