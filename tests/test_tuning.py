@@ -231,6 +231,9 @@ def test_the_tuned_fragment_applies_to_any_scenario_of_that_controller(tmp_path)
     spec = {"training": SMALL.spec()}
     paths = write_tuning(result, untuned, spec, tmp_path, figure=False)
     assert [p.name for p in paths] == ["sf-eso.toml", "sf-eso.json", "sf-eso_history.csv"]
+    (tmp_path / "fig").mkdir()
+    figure = write_tuning(result, untuned, spec, tmp_path / "fig", figure=True)[-1]
+    assert figure.name == "sf-eso_convergence.png" and figure.read_bytes()[:4] == b"\x89PNG"
     tables = load_fragment(tmp_path / "sf-eso.toml")
     assert set(tables) == {"controller", "estimator"} and tables["controller"]["kind"] == "dfl"
     assert "gains" in tables["controller"] and "omega_q" in tables["estimator"]

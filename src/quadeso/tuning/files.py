@@ -121,6 +121,7 @@ def _convergence_figure(result: Any, path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     from quadeso.output import atomic_write
 
@@ -134,6 +135,7 @@ def _convergence_figure(result: Any, path: Path) -> Path:
         best.append(so_far)
     ax.semilogy(gens, best, "o-", color="C0", label="best so far")
     ax.axhline(result.start_cost, color="C3", ls="--", label="defaults")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("generation")
     ax.set_ylabel("objective (mean cost per run)")
     ax.set_title(f"tuning {result.controller}")
