@@ -228,11 +228,11 @@ def test_judging_ranks_by_mean_cost_keeps_failures_and_applies_fragments():
 def test_the_tuned_fragment_applies_to_any_scenario_of_that_controller(tmp_path):
     result = tune("sf-eso", SMALL, Objective(), Search(generations=2, popsize=4, seed=2))
     untuned = SMALL.bases("sf-eso")[0][1]
-    spec = {"training": SMALL.spec()}
-    paths = write_tuning(result, untuned, spec, tmp_path, figure=False)
+    assert result.untuned == untuned and result.spec["training"] == SMALL.spec()
+    paths = write_tuning(result, tmp_path, figure=False)
     assert [p.name for p in paths] == ["sf-eso.toml", "sf-eso.json", "sf-eso_history.csv"]
     (tmp_path / "fig").mkdir()
-    figure = write_tuning(result, untuned, spec, tmp_path / "fig", figure=True)[-1]
+    figure = write_tuning(result, tmp_path / "fig", figure=True)[-1]
     assert figure.name == "sf-eso_convergence.png" and figure.read_bytes()[:4] == b"\x89PNG"
     tables = load_fragment(tmp_path / "sf-eso.toml")
     assert set(tables) == {"controller", "estimator"} and tables["controller"]["kind"] == "dfl"
@@ -282,7 +282,8 @@ def test_tune_and_compare_tuned_from_the_command_line(tmp_path, capsys, still_ho
                  "hover", "--held-out", "2", "--duration", "2"])
     text = capsys.readouterr().out
     assert code == 0 and "held-out draws: 2" in text and "| yes |" in text
-    assert trained_cases(out) == [str(still_hover)]  # the default cases of a judgement
+    # the default cases of a judgement
+    assert trained_cases(out, ["sf", "pid"]) == [str(still_hover)]
     code = main(["compare", "--tuned", str(out), "--held-out", "2", "--duration", "1"])
     text = capsys.readouterr().out
     assert code == 0 and "**still**" in text and text.count("| yes |") == 2

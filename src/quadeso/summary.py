@@ -84,7 +84,7 @@ def load_dataset(folder: str | Path, complete: bool = True) -> Dataset:
 
     folder = Path(folder)
     manifest = read_manifest(folder)
-    table = read_study(folder, complete=complete)
+    table = read_study(folder, complete=complete, manifest=manifest)
     return Dataset(table.to_pydict(), tuple(manifest["keys"]), manifest, folder)
 
 

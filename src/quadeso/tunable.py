@@ -13,7 +13,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from quadeso.errors import ConfigError
 
@@ -52,16 +52,32 @@ class Tunable:
                               f"got {self.low!r}")
 
 
-def tuned_fields(record: Any, values: Mapping[str, float]) -> Any:
-    """``record`` with the tunable fields ``values`` set (its constructor checks them)."""
+def check_names(record: Any, values: Mapping[str, float]) -> None:
+    """Refuse a name in ``values`` that ``record`` does not declare tunable (ConfigError)."""
     names = {t.name for t in record.TUNABLE}
     unknown = sorted(set(values) - names)
     if unknown:
         raise ConfigError(f"{type(record).__name__} has no tunable {unknown[0]!r}; its "
                           f"tunables: {', '.join(sorted(names)) or 'none'}")
-    return dataclasses.replace(record, **{k: float(v) for k, v in values.items()})
 
 
-def field_values(record: Any) -> dict[str, float]:
-    """The current value of each tunable field of ``record``."""
-    return {t.name: float(getattr(record, t.name)) for t in record.TUNABLE}
+class TunableRecord:
+    """What a parameter record that declares tunables provides (a mixin of the block bases).
+
+    By default each tunable is a field of the record; a record whose design parameter is not
+    a field overrides :meth:`tuned` and :meth:`tuning`.
+    """
+
+    __slots__ = ()
+
+    TUNABLE: ClassVar[tuple[Tunable, ...]] = ()
+    """Design parameters a tuner may set, with their bounds."""
+
+    def tuned(self, values: Mapping[str, float]) -> Any:
+        """The record with the tunable parameters ``values`` set, checked by its constructor."""
+        check_names(self, values)
+        return dataclasses.replace(self, **{k: float(v) for k, v in values.items()})
+
+    def tuning(self) -> dict[str, float]:
+        """The current value of each tunable parameter."""
+        return {t.name: float(getattr(self, t.name)) for t in self.TUNABLE}

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import TYPE_CHECKING, ClassVar
 
-from quadeso.tunable import Tunable, field_values, tuned_fields
+from quadeso.tunable import Tunable, TunableRecord
 
 if TYPE_CHECKING:
     from quadeso.blocks.context import Context
 
 
-class EstimatorSettings:
+class EstimatorSettings(TunableRecord):
     """Base of the frozen settings records of estimation blocks.
 
     A subclass is a frozen dataclass that names its block module in ``MODULE`` (whose compiled
@@ -33,14 +32,6 @@ class EstimatorSettings:
         Tunable("omega_q", 5.0, 250.0, "rad/s", description="observer bandwidth of x, y, z"),)
     """Design parameters a tuner may set (see :mod:`quadeso.tunable`): the translational
     bandwidth, which every estimator has."""
-
-    def tuned(self, values: Mapping[str, float]) -> EstimatorSettings:
-        """The record with the tunable parameters ``values`` set."""
-        return tuned_fields(self, values)
-
-    def tuning(self) -> dict[str, float]:
-        """The current value of each tunable parameter."""
-        return field_values(self)
 
     def axis(self, j: int) -> tuple[int, float]:
         """(number of states, bandwidth [rad/s]) of axis j (0..3); (0, 0.0) without one."""

@@ -153,7 +153,7 @@ def _judge(args: argparse.Namespace) -> int:
     fragments = {k: v for k, v in fragments.items() if k in controllers}
     draws = DEFAULT_HELD_OUT if args.held_out is None else replace(DEFAULT_HELD_OUT,
                                                                    n=args.held_out)
-    cases = args.cases or trained_cases(args.tuned) or list(BUILTIN_CASES)
+    cases = args.cases or trained_cases(args.tuned, fragments) or list(BUILTIN_CASES)
     out = prepare_out(args.out, ["judge.md", "judge.json"])
     rows, code, elapsed = compute(out, lambda: judge(controllers, cases, fragments, draws,
                                                      duration=args.duration,

@@ -35,8 +35,8 @@ def add(p: argparse.ArgumentParser) -> None:
     p.add_argument("--popsize", type=int, default=None, metavar="N",
                    help="candidates per generation (default: CMA-ES's, 4 + 3 ln d)")
     p.add_argument("--seed", type=int, default=None, metavar="N",
-                   help="seed of the search (default 1) and of the draws' stream (default 0: "
-                        "--draw-seed)")
+                   help="seed of the search's sampling, >= 1 (default 1; the draws have their "
+                        "own: --draw-seed)")
     p.add_argument("--draw-seed", type=int, default=None, metavar="N",
                    help="stream of the training draws (default 0)")
     p.add_argument("--resume", action="store_true",
@@ -97,12 +97,9 @@ def run(args: argparse.Namespace) -> int:
                                                              bar.note(f"best {g.best:.4g}"))))
         finally:
             bar.close()
-        spec = {"controller": name, "training": training.spec(),
-                "objective": objective.spec(), "search": vars(search)}
-        untuned = bases[name][0][1]
-        paths = write_tuning(result, untuned, spec, out.path, figure=figures,
+        paths = write_tuning(result, out.path, figure=figures,
                              shown=str(args.out))
-        tuned = fragment(result, untuned)
+        tuned = fragment(result)
         print(f"{name}: cost {result.cost:.5g} (defaults {result.start_cost:.5g}) after "
               f"{len(result.history)} generations, {result.runs} runs in "
               f"{result.seconds:.1f} s ({result.runs_per_second:.1f} runs/s); "

@@ -296,17 +296,19 @@ def failures(table: Any) -> int:
     return sum(1 for s in table.column("status").to_pylist() if s != "ok")
 
 
-def read_study(folder: str | Path, complete: bool = True):
+def read_study(folder: str | Path, complete: bool = True,
+               manifest: dict[str, Any] | None = None):
     """The dataset of a study folder as one pyarrow Table, rows in scenario order.
 
-    Every chunk is verified (:func:`read_chunk`) against the folder's manifest; a bad chunk
-    is refused naming its file.  With ``complete`` (default), a folder missing chunks is
-    refused (ConfigError naming them); otherwise the chunks present are read.
+    Every chunk is verified (:func:`read_chunk`) against the folder's manifest (``manifest``:
+    the one :func:`read_manifest` gave, else it is read here); a bad chunk is refused naming
+    its file.  With ``complete`` (default), a folder missing chunks is refused (ConfigError
+    naming them); otherwise the chunks present are read.
     """
     import pyarrow as pa
 
     folder = Path(folder)
-    manifest = read_manifest(folder)
+    manifest = read_manifest(folder) if manifest is None else manifest
     n = manifest["n_chunks"]
     files = chunk_files(folder)
     foreign = [p for k, p in files.items() if not 0 <= k < n]

@@ -22,11 +22,11 @@ TABLES = ("controller", "estimator")
 """The scenario-file tables a fragment may hold."""
 
 
-def fragment(result: Any, untuned: Scenario) -> dict[str, dict[str, Any]]:
+def fragment(result: Any) -> dict[str, dict[str, Any]]:
     """The fields of the controller and estimator tables that tuning changed (with ``kind``)."""
     from quadeso.scenario_file import scenario_to_dict
 
-    before, after = scenario_to_dict(untuned), scenario_to_dict(result.scenario)
+    before, after = scenario_to_dict(result.untuned), scenario_to_dict(result.scenario)
     out: dict[str, dict[str, Any]] = {}
     for table in TABLES:
         old, new = before.get(table), after.get(table)
@@ -38,12 +38,12 @@ def fragment(result: Any, untuned: Scenario) -> dict[str, dict[str, Any]]:
     return out
 
 
-def fragment_text(result: Any, untuned: Scenario, note: str) -> str:
+def fragment_text(result: Any, note: str) -> str:
     """The fragment as TOML, with a comment naming what it was tuned on."""
     import tomli_w
 
     head = "".join(f"# {line}\n" for line in note.splitlines())
-    return head + tomli_w.dumps(fragment(result, untuned))
+    return head + tomli_w.dumps(fragment(result))
 
 
 def load_fragment(path: str | Path) -> dict[str, dict[str, Any]]:
@@ -82,8 +82,8 @@ def apply_fragment(scenario: Scenario, tables: Mapping[str, Mapping[str, Any]],
     return scenario_from_dict(data, Source(name))
 
 
-def write_tuning(result: Any, untuned: Scenario, spec: Mapping[str, Any], out: Path,
-                 figure: bool = True, shown: str | None = None) -> list[Path]:
+def write_tuning(result: Any, out: Path, figure: bool = True,
+                 shown: str | None = None) -> list[Path]:
     """Write NAME.toml, NAME.json, NAME_history.csv (and NAME_convergence.png) into ``out``.
 
     ``shown``: the folder as the user named it (default ``out``), for the fragment's comment.
@@ -94,11 +94,11 @@ def write_tuning(result: Any, untuned: Scenario, spec: Mapping[str, Any], out: P
 
     name = result.controller
     note = (f"{name} tuned by quadeso {__version__}: cost {result.cost:.6g} (defaults "
-            f"{result.start_cost:.6g}) on {', '.join(spec['training']['cases'])}, "
-            f"{spec['training']['draws']['n']} training draws each\n"
+            f"{result.start_cost:.6g}) on {', '.join(result.spec['training']['cases'])}, "
+            f"{result.spec['training']['draws']['n']} training draws each\n"
             f"apply with: quadeso compare --tuned {shown or out}")
-    paths = [atomic_write_text(out / f"{name}.toml", fragment_text(result, untuned, note))]
-    record = {"quadeso_version": __version__, **spec, "values": result.values,
+    paths = [atomic_write_text(out / f"{name}.toml", fragment_text(result, note))]
+    record = {"quadeso_version": __version__, **result.spec, "values": result.values,
               "cost": result.cost, "start_cost": result.start_cost, "runs": result.runs,
               "seconds": result.seconds, "runs_per_second": result.runs_per_second,
               "complete": result.complete,

@@ -193,15 +193,15 @@ def load_fragments(folder: str | Path) -> dict[str, dict[str, Any]]:
     return out
 
 
-def trained_cases(folder: str | Path) -> list[str]:
-    """The training cases recorded by the tunings of ``folder`` (their ``NAME.json``), in order.
+def trained_cases(folder: str | Path, names: Sequence[str]) -> list[str]:
+    """The training cases that the tunings ``names`` of ``folder`` record, in order.
 
-    The cases a judgement holds out draws of when none are named.
+    Read from each ``NAME.json``: the cases a judgement holds out draws of when none are named.
     """
     from quadeso.tuning.files import read_record
 
     cases: dict[str, None] = {}
-    for name in load_fragments(folder):
+    for name in names:
         path = Path(folder) / f"{name}.json"
         if path.is_file():
             record = read_record(path)

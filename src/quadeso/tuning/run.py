@@ -147,6 +147,11 @@ class TuneResult:
         False when Ctrl-C stopped it.
     scenario : Scenario
         The first training case with the best parameters (for its file form).
+    untuned : Scenario
+        The same case with the controller's own defaults.
+    spec : dict
+        The tuning as plain data: controller, training, objective, search and space (what
+        its record and its saved state hold).
     """
 
     controller: str
@@ -158,6 +163,8 @@ class TuneResult:
     seconds: float
     complete: bool
     scenario: Scenario
+    untuned: Scenario
+    spec: dict[str, Any]
 
     @property
     def runs_per_second(self) -> float:
@@ -281,18 +288,20 @@ def tune(controller: str, training: Training | None = None,
                 on_generation(gen)
     except KeyboardInterrupt:
         partial = _result(controller, space, bases, best, start_cost, history, runs, start,
-                          False)
+                          False, spec)
         raise Interrupted(f"tuning of {controller} interrupted after {len(history)} "
                           f"generations; the best so far is kept", partial) from None
-    return _result(controller, space, bases, best, start_cost, history, runs, start, True)
+    return _result(controller, space, bases, best, start_cost, history, runs, start, True,
+                   spec)
 
 
 def _result(controller: str, space: Space, bases: Sequence[tuple[str, Scenario]],
             best: tuple[float, dict[str, float]], start_cost: np.ndarray,
-            history: list[Generation], runs: int, start: float, complete: bool) -> TuneResult:
+            history: list[Generation], runs: int, start: float, complete: bool,
+            spec: dict[str, Any]) -> TuneResult:
     return TuneResult(controller, dict(best[1]), best[0], float(start_cost[0]), list(history),
                       runs, time.monotonic() - start, complete,
-                      space.apply(bases[0][1], best[1]))
+                      space.apply(bases[0][1], best[1]), bases[0][1], spec)
 
 
 def _keeping_global_generator(call: Callable[[], Any]) -> Any:

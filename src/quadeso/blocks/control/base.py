@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
-from quadeso.tunable import Tunable, field_values, tuned_fields
+from quadeso.tunable import TunableRecord
 
 if TYPE_CHECKING:
     from quadeso.blocks.context import Context
     from quadeso.blocks.estimation_base import EstimatorSettings
 
-class ControllerParams:
+class ControllerParams(TunableRecord):
     """Base of the frozen parameter records of control blocks.
 
     A subclass is a frozen dataclass that names its block module in ``MODULE`` (whose compiled
@@ -31,21 +30,11 @@ class ControllerParams:
     """Name in tables and figures (a record whose name depends on its options overrides
     :attr:`label` instead)."""
 
-    TUNABLE: ClassVar[tuple[Tunable, ...]] = ()
-    """Design parameters a tuner may set, with their bounds (see :mod:`quadeso.tunable`)."""
-
     @property
     def label(self) -> str:
         """Name in tables and figures."""
         return self.LABEL
 
-    def tuned(self, values: Mapping[str, float]) -> ControllerParams:
-        """The record with the tunable parameters ``values`` set (by default, fields)."""
-        return tuned_fields(self, values)
-
-    def tuning(self) -> dict[str, float]:
-        """The current value of each tunable parameter."""
-        return field_values(self)
 
     def check_model(self, who: str) -> None:
         """Refuse a ``model`` field that is neither None nor a QuadrotorParams (ConfigError)."""

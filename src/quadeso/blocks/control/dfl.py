@@ -39,7 +39,7 @@ from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
 from quadeso.signal_names import SignalInfo
 from quadeso.states import S
-from quadeso.tunable import Tunable, tuned_fields
+from quadeso.tunable import Tunable, check_names
 from quadeso.validation import check_enum
 
 if TYPE_CHECKING:
@@ -135,8 +135,7 @@ class FeedbackLinearization(ControllerParams):
 
     def tuned(self, values: Mapping[str, float]) -> FeedbackLinearization:
         """With ``position_pole`` p: K_x = K_y = K_z from (s + p)^4, G = p^4 (yaw kept)."""
-        if set(values) - {"position_pole"}:
-            return tuned_fields(self, values)  # refuses the unknown name
+        check_names(self, values)
         if not values:
             return self
         p = float(values["position_pole"])

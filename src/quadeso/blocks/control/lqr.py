@@ -69,7 +69,7 @@ from quadeso.design import rk4_amplification
 from quadeso.errors import ConfigError
 from quadeso.params import QuadrotorParams
 from quadeso.signal_names import SignalInfo
-from quadeso.tunable import Tunable
+from quadeso.tunable import Tunable, check_names
 from quadeso.validation import check_numbers, check_positive
 
 if TYPE_CHECKING:
@@ -243,10 +243,7 @@ class HoverLQR(ControllerParams):
 
     def tuned(self, values: Mapping[str, float]) -> HoverLQR:
         """With ``position_weight`` and ``attitude_weight``: Bryson's Q scaled per block."""
-        unknown = sorted(set(values) - {t.name for t in self.TUNABLE})
-        if unknown:
-            raise ConfigError(f"HoverLQR has no tunable {unknown[0]!r}; its tunables: "
-                              f"position_weight, attitude_weight")
+        check_names(self, values)
         scale = self.tuning()
         scale.update({k: float(v) for k, v in values.items()})
         q = tuple(w * scale["position_weight" if i < 6 else "attitude_weight"]
