@@ -22,6 +22,9 @@ def assert_same_metrics(batch_metrics, single_metrics):
         for name in METRICS:
             assert getattr(batch_metrics, name)[a] == pytest.approx(
                 getattr(single_metrics, name)[a], rel=1e-9, abs=1e-15), (name, a)
+    for name in batch_metrics.SCALARS:
+        assert getattr(batch_metrics, name) == pytest.approx(
+            getattr(single_metrics, name), rel=1e-9, abs=1e-15), name
 
 
 @pytest.mark.parametrize("experiment,controller,options", [

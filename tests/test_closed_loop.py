@@ -78,10 +78,14 @@ def test_rk4_converges_at_order_four():
 @pytest.mark.parametrize("experiment", ["hover", "circle"])
 def test_rk4_and_solve_ivp_agree_on_iae(experiment):
     cfg = experiment_config(experiment, "sf-eso", duration=10.0)
-    a = simulate(cfg, Engine.COMPILED).metrics.iae
-    b = simulate(cfg, Engine.SOLVE_IVP).metrics.iae
+    ma = simulate(cfg, Engine.COMPILED).metrics
+    mb = simulate(cfg, Engine.SOLVE_IVP).metrics
+    a, b = ma.iae, mb.iae
     for ax in AXES:
         assert a[ax] == pytest.approx(b[ax], rel=1e-4)
+    # the thrust's quadrature agrees as closely; the largest tilt is on different grids
+    assert ma.thrust_rms == pytest.approx(mb.thrust_rms, rel=1e-4)
+    assert ma.max_tilt == pytest.approx(mb.max_tilt, rel=1e-2)
 
 
 def test_compiled_equals_reference_engine():

@@ -40,8 +40,13 @@ def test_rows_are_the_single_runs_metrics(hover_rows):
         single = simulate(experiment_config("hover", row["controller"]))
         assert row["status"] == "ok"
         for name, per_axis in single.metrics.as_dict().items():
+            if name in single.metrics.SCALARS:
+                assert row["metrics"][name] == pytest.approx(per_axis, rel=1e-12)
+                continue
             for axis, value in per_axis.items():
                 assert row["metrics"][name][axis] == pytest.approx(value, rel=1e-12)
+        assert row["max_tilt_deg"] == pytest.approx(np.degrees(single.metrics.max_tilt))
+        assert row["thrust_rms"] == single.metrics.thrust_rms
         r = kept[row["controller"]]
         thrust = r.signals["actuation.thrust"] - r.scenario.plant.mass * r.scenario.plant.gravity
         assert row["thrust_effort"] == pytest.approx(np.trapezoid(thrust**2, r.t), rel=1e-12)

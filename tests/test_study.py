@@ -25,6 +25,7 @@ from quadeso.states import AXES
 from quadeso.study import (
     MANIFEST,
     METRICS,
+    VEHICLE_METRICS,
     chunk_path,
     load_study,
     read_study,
@@ -216,6 +217,9 @@ def test_every_row_equals_its_single_run(mixed):
             for a in AXES:
                 assert row[f"{m}_{a}"] == pytest.approx(getattr(single.metrics, m)[a],
                                                         rel=1e-9, abs=1e-15), (i, m, a)
+        assert row["max_tilt"] == pytest.approx(single.metrics.max_tilt, rel=1e-12)
+        assert row["thrust_rms"] == pytest.approx(single.metrics.thrust_rms, rel=1e-9)
+        assert row["saturated_s"] is None  # no rotors: an empty cell, not a number
     assert {r["label"] for r in data} == {"SF", "SF-ESO"}
     assert json.loads(data[0]["controller"]) == {"kind": "dfl", "compensate": False}
 
@@ -236,7 +240,7 @@ def test_the_parquet_files_carry_schema_version_base_and_study(mixed):
     assert names[:6] == ["index", "controller", "estimator.init", "estimator.order_q",
                          "plant.mass", "label"]
     assert names[6:10] == ["status", "message", "t_stop", "t_fail"]
-    assert names[10:] == [f"{m}_{a}" for m in METRICS for a in AXES]
+    assert names[10:] == [f"{m}_{a}" for m in METRICS for a in AXES] + list(VEHICLE_METRICS)
     types = dict(zip(names, table.schema.types, strict=True))
     assert types["index"] == pa.int64() and types["estimator.order_q"] == pa.int64()
     assert types["plant.mass"] == pa.float64() and types["estimator.init"] == pa.string()

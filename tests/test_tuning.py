@@ -264,6 +264,70 @@ def test_the_batch_reports_the_rotors_saturated_time_of_each_run():
         "hover", "sf", duration=0.1), 2), progress=False).saturated_s))
 
 
+def test_the_batch_reports_the_largest_tilt_and_the_thrust_deviation_of_each_run():
+    # Realistic: rotors, so the applied thrust is the rotors', not the command.
+    sc = experiment_config("hover", "pid", conditions="realistic", duration=2.0)
+    batch = Batch(sc, {"seed": [1, 2]})
+    res = run_batch(batch, progress=False)
+    for i in range(2):
+        single = simulate(batch.scenario(i))
+        s, t = single.signals, single.t
+        assert len(t) == round(2.0 / sc.dt) + 1  # every grid point is recorded
+        # body z from earth z: cos(tilt) = cos(phi) cos(theta) for ZYX Euler angles
+        tilt = np.arccos(np.cos(s["plant.phi"]) * np.cos(s["plant.theta"]))
+        assert res.max_tilt[i] == pytest.approx(tilt.max(), rel=1e-12)
+        assert single.metrics.max_tilt == res.max_tilt[i]
+        weight = sc.plant.mass * sc.plant.gravity
+        ratio = ((s["actuation.thrust"] - weight) / weight) ** 2
+        # the RK4 quadrature against the trapezoid of the same grid
+        assert res.thrust_rms[i] == pytest.approx(np.sqrt(np.trapezoid(ratio, t) / 2.0),
+                                                  rel=1e-3)
+        assert 0.0 < res.thrust_rms[i] < 1.0
+
+
+def test_a_hover_at_rest_has_no_tilt_and_no_thrust_deviation():
+    from quadeso.references import hover_reference
+
+    sc = experiment_config("hover", "sf", duration=1.0, disturbance=no_disturbance())
+    m = simulate(sc.with_(reference=hover_reference(sc.initial.position, sc.initial.yaw))).metrics
+    assert m.max_tilt == 0.0 and m.thrust_rms == 0.0
+    # a step of 2 m straight up tilts nothing, but the thrust leaves the weight
+    up = simulate(sc.with_(reference=hover_reference((0.0, 0.0, 2.0), sc.initial.yaw))).metrics
+    assert up.max_tilt == pytest.approx(0.0, abs=1e-12) and up.thrust_rms > 0.01
+
+
+@pytest.mark.parametrize("field,limit,weight,value,cost", [
+    ("max_tilt", "max_tilt_deg", "tilt_weight", np.radians(70.0), 20.0),   # 10 deg over, x2
+    ("thrust_rms", "max_thrust_rms", "thrust_weight", 0.8, 60.0),          # 0.3 over, x200
+])
+def test_each_shared_constraint_costs_its_weight_times_the_excess(field, limit, weight, value,
+                                                                  cost):
+    from types import SimpleNamespace
+
+    objective = Objective(**{limit: 60.0 if field == "max_tilt" else 0.5,
+                             weight: 2.0 if field == "max_tilt" else 200.0})
+    zeros = np.zeros((2, 4))
+    run = {"iae": zeros + [[1.0, 2.0, 3.0, 9.0]], "effort": zeros, "t_stop": np.full(2, 5.0),
+           "status": np.array(["ok", "ok"]), "saturated_s": np.full(2, np.nan),
+           "max_tilt": np.radians([10.0, 10.0]), "thrust_rms": np.array([0.1, 0.1])}
+    run[field] = np.array([run[field][0], value])
+    result = SimpleNamespace(**run, ok=run["status"] == "ok")
+    costs = objective.costs(result, np.full(2, 5.0))
+    assert costs[0] == pytest.approx(6.0)
+    assert costs[1] == pytest.approx(6.0 + cost)
+
+
+@pytest.mark.parametrize("options,words", [
+    ({"max_tilt_deg": 0.0}, "max_tilt_deg must be > 0"),
+    ({"max_tilt_deg": 180.0}, "below 180"),
+    ({"max_thrust_rms": -0.1}, "max_thrust_rms"),
+    ({"tilt_weight": float("nan")}, "tilt_weight"),
+])
+def test_bad_constraints_are_refused(options, words):
+    with pytest.raises(ConfigError, match=words):
+        Objective(**options)
+
+
 # ------------------------------------------------------------------------------------------
 # The command line
 

@@ -310,6 +310,10 @@ class BatchResult:
     saturated_s : ndarray (N,)
         Largest time one rotor spent at a limit [s] (the rotors' ``sat_i`` states at
         ``t_stop``); NaN for scenarios without rotors.
+    max_tilt : ndarray (N,)
+        Largest tilt on the grid of integration steps [rad].
+    thrust_rms : ndarray (N,)
+        RMS deviation of the applied thrust from the weight, as a fraction of the weight.
     """
 
     status: np.ndarray
@@ -324,6 +328,8 @@ class BatchResult:
     completed: int
     label: np.ndarray
     saturated_s: np.ndarray
+    max_tilt: np.ndarray
+    thrust_rms: np.ndarray
 
     @property
     def ok(self) -> np.ndarray:
@@ -332,8 +338,10 @@ class BatchResult:
 
     def metrics(self, i: int) -> Metrics:
         """Metrics of scenario ``i`` in the form a single run reports."""
-        q = np.concatenate([self.iae[i], self.ise[i], self.itae[i], self.effort[i]])
-        return metrics_from_quadrature(q, self.max_abs[i], float(self.t_stop[i]))
+        q = np.concatenate([self.iae[i], self.ise[i], self.itae[i], self.effort[i],
+                            [self.thrust_rms[i] ** 2 * self.t_stop[i]]])
+        return metrics_from_quadrature(q, self.max_abs[i], float(self.t_stop[i]),
+                                       float(self.max_tilt[i]))
 
     def failures(self) -> list[str]:
         """One message per failed scenario, naming its index, time and reason."""
@@ -369,7 +377,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
     status = np.full(n, st.NOT_RUN, dtype=np.int64)
     steps = np.zeros(n, dtype=np.int64)
     q_final = np.zeros((n, metrics_block.N_STATE))
-    max_err = np.zeros((n, 4))
+    max_err = np.zeros((n, 5))  # largest |e| per axis, then the largest tilt
     saturated = np.full(n, np.nan)
     dt = np.zeros(n)
     labels = np.full(n, batch.base.label, dtype=object)
@@ -436,10 +444,13 @@ def _result(status: np.ndarray, steps: np.ndarray, q_final: np.ndarray, max_err:
     q = metric_values(q_final)
     with np.errstate(invalid="ignore", divide="ignore"):
         rms = np.sqrt(q["ise"] / t_stop[:, None])
+        thrust_rms = np.sqrt(q["thrust_ise"] / t_stop)
     done = int(np.count_nonzero((status != st.NOT_RUN) & (status != st.INTERRUPTED)))
     return BatchResult(status=names, t_stop=t_stop, iae=q["iae"].copy(), ise=q["ise"].copy(),
-                       itae=q["itae"].copy(), effort=q["effort"].copy(), max_abs=max_err,
-                       rms=rms, dt=dt, completed=done, label=labels, saturated_s=saturated)
+                       itae=q["itae"].copy(), effort=q["effort"].copy(),
+                       max_abs=max_err[:, :4].copy(), rms=rms, dt=dt, completed=done,
+                       label=labels, saturated_s=saturated, max_tilt=max_err[:, 4].copy(),
+                       thrust_rms=thrust_rms)
 
 
 def _run_group(g: _Group, idx: np.ndarray, status: np.ndarray, steps: np.ndarray,
@@ -462,13 +473,14 @@ def _run_group(g: _Group, idx: np.ndarray, status: np.ndarray, steps: np.ndarray
            if info.name.startswith("sat_")]
 
     def run_one(i: int, n: int, ctl: np.ndarray) -> None:
-        code, done, _, zf, _, err = kernel.integrate(
+        code, done, _, zf, _, err, tilt = kernel.integrate(
             *(p[i:i + 1] for p in params), z0[i], s0[i], float(dt[i]), n, int(n_sub[i]),
             int(delay[i]), 0, *no_record, ctl, i)
         j = idx[i]
         status[j], steps[j] = code, done
         q_final[j, :nq] = zf[oq:oq + nq]
-        max_err[j] = err
+        max_err[j, :4] = err
+        max_err[j, 4] = tilt
         if sat:
             saturated[j] = max(zf[c] for c in sat)
 

@@ -26,8 +26,9 @@ from quadeso.validation import check_positive
 RANKED_METRICS = ("iae", "ise", "itae", "rms", "max_abs")
 """Metrics of :class:`quadeso.result.Metrics` the comparison ranks (summed over x, y, z)."""
 
-EXTRA_METRICS = ("thrust_effort", "torque_effort", "saturated_s")
-"""Metrics computed from the applied input (and the rotors' saturated time)."""
+EXTRA_METRICS = ("thrust_effort", "torque_effort", "thrust_rms", "max_tilt_deg", "saturated_s")
+"""Metrics of the vehicle: from the applied input, the largest tilt [deg] and the rotors'
+saturated time."""
 
 BUILTIN_CASES = ("hover", "circle", "hover:realistic", "circle:realistic")
 """Named cases: an experiment, optionally with ':' and named flight conditions."""
@@ -121,10 +122,11 @@ def cases_of(names: Sequence[str], omega_q: float | None = None) -> list[Case]:
 def _extra(result) -> dict[str, float | None]:
     sc = result.scenario
     t = result.t
-    out: dict[str, float | None] = {"thrust_effort": None, "torque_effort": None,
-                                    "saturated_s": None}
+    out: dict[str, float | None] = dict.fromkeys(EXTRA_METRICS)
     if len(t) < 2:
         return out
+    out["thrust_rms"] = result.metrics.thrust_rms
+    out["max_tilt_deg"] = math.degrees(result.metrics.max_tilt)
     s = result.signals
     hover = sc.plant.mass * sc.plant.gravity
     thrust = s["actuation.thrust"] - hover
@@ -220,7 +222,7 @@ def _not_applicable_row(p: Planned) -> dict:
     ctrl, est = make_controller(p.controller)
     return {"case": p.case, "controller": p.controller, "label": ctrl.label_for(est),
             "status": NOT_APPLICABLE, "message": p.reason, "t_stop": None, "metrics": None,
-            "thrust_effort": None, "torque_effort": None, "saturated_s": None}
+            **dict.fromkeys(EXTRA_METRICS)}
 
 
 def run_comparison(planned: Sequence[Planned], on_run: Callable[[dict], None] | None = None,

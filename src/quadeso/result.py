@@ -132,6 +132,12 @@ class Metrics:
     effort : dict
         Integral of v_j^2, the controller's per-axis command (the linearized input for
         feedback linearization).
+    max_tilt : float
+        Largest tilt (angle between body z and earth z) on the grid of integration steps
+        [rad].
+    thrust_rms : float
+        sqrt(int ((zeta - W) / W)^2 / t_stop): the RMS deviation of the applied thrust zeta
+        from the weight W, as a fraction of the weight (NaN when t_stop = 0).
     """
 
     iae: dict[str, float]
@@ -140,24 +146,33 @@ class Metrics:
     rms: dict[str, float]
     max_abs: dict[str, float]
     effort: dict[str, float]
+    max_tilt: float
+    thrust_rms: float
 
     NAMES = ("iae", "ise", "itae", "rms", "max_abs", "effort")
+    """The metrics given per axis."""
+    SCALARS = ("max_tilt", "thrust_rms")
+    """The metrics of the whole vehicle."""
 
-    def as_dict(self) -> dict[str, dict[str, float]]:
-        """Plain nested dict, for JSON."""
-        return {k: dict(getattr(self, k)) for k in self.NAMES}
+    def as_dict(self) -> dict[str, dict[str, float] | float]:
+        """Plain dict, for JSON: a dict per axis for :attr:`NAMES`, a number for :attr:`SCALARS`."""
+        return {**{k: dict(getattr(self, k)) for k in self.NAMES},
+                **{k: float(getattr(self, k)) for k in self.SCALARS}}
 
 
-def metrics_from_quadrature(q: np.ndarray, max_abs: np.ndarray, t_stop: float) -> Metrics:
-    """Metrics from the 16 quadrature states and the grid maximum of |e|."""
+def metrics_from_quadrature(q: np.ndarray, max_abs: np.ndarray, t_stop: float,
+                            max_tilt: float) -> Metrics:
+    """Metrics from the quadrature states, the grid maxima of |e| and of the tilt [rad]."""
     values = metric_values(q)
 
     def named(a: np.ndarray) -> dict[str, float]:
         return {ax: float(a[j]) for j, ax in enumerate(AXES)}
     ise = named(values["ise"])
     rms = {a: float(np.sqrt(v / t_stop)) if t_stop > 0 else float("nan") for a, v in ise.items()}
+    thrust_rms = float(np.sqrt(values["thrust_ise"] / t_stop)) if t_stop > 0 else float("nan")
     return Metrics(iae=named(values["iae"]), ise=ise, itae=named(values["itae"]), rms=rms,
-                   max_abs=named(max_abs), effort=named(values["effort"]))
+                   max_abs=named(max_abs), effort=named(values["effort"]),
+                   max_tilt=float(max_tilt), thrust_rms=thrust_rms)
 
 
 @dataclass(frozen=True)

@@ -215,7 +215,7 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
         with compile_lock(kernel):
             run(*args, 0, *fixed[:2], 0, rec_z[:0], rec_s[:0], rec_sig[:0], new_control(1),
                 *tail[1:])
-    (code, steps, n_stored, z_end, _, max_err), _ = run_watched(
+    (code, steps, n_stored, z_end, _, max_err, max_tilt), _ = run_watched(
         lambda: run(*args, scenario.n_steps, *fixed, rec_z, rec_s, rec_sig, *tail), control,
         lambda: bar.update_to(control[1] * scenario.dt))
     status = status_of(code)
@@ -226,7 +226,8 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
     q = z_end[kernel.OQ:kernel.OQ + kernel.NQ]
     return SimulationResult(
         scenario=scenario, engine=engine.value, t=t, signals=table,
-        metrics=metrics_from_quadrature(q, max_err, t_stop), status=status, t_stop=t_stop,
+        metrics=metrics_from_quadrature(q, max_err, t_stop, max_tilt), status=status,
+        t_stop=t_stop,
         message=status.message(t_stop, None if status.ok else scenario.dt))
 
 
@@ -340,9 +341,14 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
         x = z[:, :kernel.NP]
         outputs = np.stack([x[:, i] for i in kernel.P.OUTPUT_INDEX], axis=1)
         max_err = np.abs(ref - outputs).max(axis=0)
+        att = np.zeros(kernel.P.N_ATTITUDE)
+        max_tilt = 0.0
+        for zi in z:
+            kernel.P.attitude(zi[:kernel.NP], att)
+            max_tilt = max(max_tilt, kernel.P.tilt(att))
         z_end = z[-1]
     else:
-        max_err, z_end = np.zeros(4), z0
+        max_err, max_tilt, z_end = np.zeros(4), 0.0, z0
     if status.ok:
         t_stop = float(t[-1])
     elif status is Status.INTERRUPTED:
@@ -360,5 +366,5 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
     return SimulationResult(
         scenario=scenario, engine=Engine.SOLVE_IVP.value, t=t[keep_rows], signals=table,
         metrics=metrics_from_quadrature(z_end[kernel.OQ:kernel.OQ + kernel.NQ], max_err,
-                                        t_stop if len(t) else 0.0),
+                                        t_stop if len(t) else 0.0, max_tilt),
         status=status, t_stop=t_stop, message=message)

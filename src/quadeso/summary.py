@@ -62,10 +62,11 @@ class Dataset:
 
     @property
     def metrics(self) -> list[str]:
-        """Names of the metric columns (``iae_x``, ...)."""
-        from quadeso.study import METRICS
+        """Names of the metric columns (``iae_x``, ..., ``max_tilt``, ...)."""
+        from quadeso.study import METRICS, VEHICLE_METRICS
 
-        return [c for c in self.columns if c.rsplit("_", 1)[0] in METRICS]
+        return [c for c in self.columns
+                if c.rsplit("_", 1)[0] in METRICS or c in VEHICLE_METRICS]
 
     @property
     def ok(self) -> np.ndarray:

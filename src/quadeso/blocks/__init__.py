@@ -17,7 +17,8 @@ Disturbance sources and sensor errors come in lists (:mod:`quadeso.blocks.slots`
 block          interface (compiled functions)
 =============  =============================================================================
 plant          ``attitude(x, att)``, ``derivative(t, x, att, u, force, torque, p, dx)``,
-               ``outputs(x, y)``, ``divergence(x)``
+               ``outputs(x, y)``, ``divergence(x)``, ``tilt(att)`` [rad], ``weight(t, p)``
+               [N] (the hover thrust)
 actuation      ``limited(cmd, p, work, u_lim)``, ``output(xa, cmd, p, work, u)``,
                ``derivative(xa, cmd, p, work, dxa)`` (``limited`` is called first for each
                command, so it may leave what the other two need in ``work``)
@@ -34,6 +35,6 @@ control        ``chain(t, xc, xm, att_m, oracle, p, work, chain)`` (the lineariz
                oracle, w_hat, d_hat, has, ref, v_dist, p, work, cmd, v, aux)``,
                ``applied(xc, cmd, u_lim, v, p, work, v_app)``, ``derivative(xc, p, work,
                dxc)``, ``advance(xc, p, work, h)``
-metrics        ``derivative(t, y, ref, v, dq)``
+metrics        ``derivative(t, y, ref, v, thrust, weight, dq)``
 =============  =============================================================================
 """

@@ -126,6 +126,21 @@ def attitude(x: np.ndarray, att: np.ndarray) -> None:
 
 
 @jit_inline
+def tilt(att: np.ndarray) -> float:
+    """Tilt of the attitude record ``att`` [rad]: the angle between body z and earth z.
+
+    With ZYX Euler angles the body z axis has earth-z component cos phi cos theta.
+    """
+    return math.acos(max(-1.0, min(1.0, att[1] * att[3])))
+
+
+@jit_inline
+def weight(t: float, p) -> float:
+    """Weight of the plant at time ``t`` [N]: the thrust that holds a hover."""
+    return mass_at(t, p) * p["gravity"]
+
+
+@jit_inline
 def derivative(t: float, x: np.ndarray, att: np.ndarray, u: np.ndarray, force: np.ndarray,
                torque: np.ndarray, p, dx: np.ndarray) -> None:
     """Write dx/dt of eqs. (1)-(6) at time ``t`` into ``dx`` (12,).

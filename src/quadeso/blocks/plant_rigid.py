@@ -84,6 +84,8 @@ from quadeso.blocks.plant import (
     mass_at,
     outputs,
     pack,
+    tilt,
+    weight,
 )
 from quadeso.status import DIVERGED, OK
 
@@ -105,6 +107,8 @@ __all__ = [
     "mass_at",
     "outputs",
     "pack",
+    "tilt",
+    "weight",
 ]
 
 KIND = "plant"

@@ -13,6 +13,7 @@ HELP = "tune controllers' declared parameters on training draws (CMA-ES, one bat
 def add(p: argparse.ArgumentParser) -> None:
     """The command's options."""
     from quadeso.blocks.control import CONTROLLERS
+    from quadeso.tuning.objective import Objective
 
     p.add_argument("--controller", nargs="+", required=True, metavar="NAME",
                    choices=[*CONTROLLERS, "all"],
@@ -29,7 +30,14 @@ def add(p: argparse.ArgumentParser) -> None:
                    help="metric of the objective, summed over x, y, z (default iae)")
     p.add_argument("--max-saturated", type=number("non-negative"), default=None,
                    metavar="S", help="seconds a rotor may spend at a limit per run before it "
-                                     "costs (default 1)")
+                                     f"costs (default {Objective.max_saturated_s:g})")
+    p.add_argument("--max-tilt", type=number("positive"), default=None, metavar="DEG",
+                   help="largest tilt from vertical a run may reach before it costs "
+                        f"(default {Objective.max_tilt_deg:g} deg)")
+    p.add_argument("--max-thrust-rms", type=number("non-negative"), default=None,
+                   metavar="F", help="RMS deviation of the thrust from the weight, as a "
+                                     "fraction of the weight, a run may reach before it costs "
+                                     f"(default {Objective.max_thrust_rms:g})")
     p.add_argument("--generations", type=int, default=None, metavar="N",
                    help="most CMA-ES generations (default 12)")
     p.add_argument("--popsize", type=int, default=None, metavar="N",
@@ -65,7 +73,9 @@ def run(args: argparse.Namespace) -> int:
                                              ("duration", args.duration)) if v is not None},
                         draws=draws)
     objective = Objective(**{k: v for k, v in (("metric", args.metric),
-                                               ("max_saturated_s", args.max_saturated))
+                                               ("max_saturated_s", args.max_saturated),
+                                               ("max_tilt_deg", args.max_tilt),
+                                               ("max_thrust_rms", args.max_thrust_rms))
                              if v is not None})
     search = Search(**{k: v for k, v in (("generations", args.generations),
                                          ("popsize", args.popsize), ("seed", args.seed))

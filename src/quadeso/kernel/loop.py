@@ -229,7 +229,8 @@ def rhs_into(t, z, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr, we, wc, bus, dz, 
     E.derivative(t, xe, bus["y"], bus["chain"], bus["v_app"], bus["fresh"], pe,
                  dz[OE:OE + NE])
     P.outputs(x, bus["y_true"])
-    M.derivative(t, bus["y_true"], bus["ref"], bus["v"], dz[OQ:OQ + NQ])
+    M.derivative(t, bus["y_true"], bus["ref"], bus["v"], bus["u"][0], P.weight(t, pp),
+                 dz[OQ:OQ + NQ])
     return st.OK
 
 
@@ -245,7 +246,8 @@ def plant_rhs_into(t, z, pp, pa, pd, pr, wa, wd, wr, bus, dz):
     P.derivative(t, x, bus["att"], bus["u"], bus["force"], bus["torque"], pp, dz[0:NP])
     A.derivative(xa, bus["cmd"], pa, wa, dz[OA:OA + NA])
     P.outputs(x, bus["y_true"])
-    M.derivative(t, bus["y_true"], bus["ref"], bus["v"], dz[OQ:OQ + NQ])
+    M.derivative(t, bus["y_true"], bus["ref"], bus["v"], bus["u"][0], P.weight(t, pp),
+                 dz[OQ:OQ + NQ])
     return st.OK
 
 
@@ -342,7 +344,8 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
     (n, N_SIG) when stride > 0.  Every ``check_mask + 1`` steps (a power of two) it writes the
     steps done into ``control[1 + slot]`` and stops with status INTERRUPTED when
     ``control[0]`` is non-zero (another thread watches both).  Returns (status, steps done,
-    points stored, final z, final s, largest |R - y| per axis on the grid).
+    points stored, final z, final s, largest |R - y| per axis on the grid, largest tilt on the
+    grid [rad]).
     """
     pp, pa, ps, pd, pr, pe, pc = pp1[0], pa1[0], ps1[0], pd1[0], pr1[0], pe1[0], pc1[0]
     # The record views below own no memory: ``buf`` is read again at the return, which keeps
@@ -355,6 +358,7 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
     copy_into(s, s0)
     hist = np.zeros((delay + 1, NM))
     max_err = np.zeros(4)
+    max_tilt = 0.0
     h_sample = n_sub * dt
     n_stored = 0
     status = st.OK
@@ -404,6 +408,7 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
                     e = abs(bus["ref"][j, 0] - bus["y_true"][j])
                     if e > max_err[j]:
                         max_err[j] = e
+                max_tilt = max(max_tilt, P.tilt(bus["att"]))
                 if stride > 0 and n % stride == 0:
                     copy_into(rec_z[n_stored], z)
                     copy_into(rec_s[n_stored], s)
@@ -428,7 +433,8 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
             break
         copy_into(z, z_next)
     control[1 + slot] = steps_done
-    return status, steps_done, n_stored, buf[0]["z"].copy(), buf[0]["s"].copy(), max_err
+    return (status, steps_done, n_stored, buf[0]["z"].copy(), buf[0]["s"].copy(), max_err,
+            max_tilt)
 
 
 # Entry points called from Python take each block's parameters as a (1,)-array of its record,

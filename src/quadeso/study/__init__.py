@@ -48,6 +48,7 @@ from quadeso.study.dataset import (
     METADATA_KEY,
     METRICS,
     PART,
+    VEHICLE_METRICS,
     BadChunk,
     chunk_path,
     identity,
@@ -77,7 +78,7 @@ from quadeso.study.run import (
 )
 
 __all__ = ["CONNECT_TIMEOUT", "DEFAULT_CHUNK", "MANIFEST", "MAX_SCENARIOS", "METADATA_KEY",
-           "METRICS", "PART",
+           "METRICS", "PART", "VEHICLE_METRICS",
            "Axis", "BadChunk", "BadChunks", "Study", "StudyRun", "check_chunk", "chunk_batch",
            "chunk_path", "default_folder", "identity", "load_study", "read_manifest",
            "read_study", "row_scenario", "run_chunk", "run_study", "study_from_spec",

@@ -25,6 +25,10 @@ from quadeso.validation import show
 
 METRICS = ("iae", "ise", "itae", "effort", "max_abs", "rms")
 """Metrics of every row, one column per axis (``iae_x``, ...)."""
+VEHICLE_METRICS = ("max_tilt", "thrust_rms", "saturated_s")
+"""Metrics of every row, one column each: largest tilt [rad], RMS thrust deviation from the
+weight (a fraction of it), largest time a rotor spent at a limit [s] (empty without rotors);
+see :class:`quadeso.batch.BatchResult`."""
 
 MANIFEST = "_study.json"
 """Name of the file describing the dataset inside its folder."""
@@ -67,6 +71,7 @@ class Rows:
         self.message = [""] * self.n
         self.t_stop = np.zeros(self.n)
         self.metrics = {m: np.full((self.n, 4), np.nan) for m in METRICS}
+        self.vehicle = {m: np.full(self.n, np.nan) for m in VEHICLE_METRICS}
 
 
 def chunk_table(study: Study, k: int, indices: list[int], points: list[dict], rows: Rows):
@@ -89,6 +94,9 @@ def chunk_table(study: Study, k: int, indices: list[int], points: list[dict], ro
     for m in METRICS:
         for j, a in enumerate(AXES):
             columns[f"{m}_{a}"] = pa.array(rows.metrics[m][:, j], pa.float64())
+    for m in VEHICLE_METRICS:
+        values = rows.vehicle[m]
+        columns[m] = pa.array(values, pa.float64(), mask=np.isnan(values))
     table = pa.table(columns)
     start, stop = study.chunk_range(k)
     meta = {**provenance(study), "chunk": k, "rows": [start, stop]}
@@ -133,6 +141,7 @@ def schema(study: Study) -> list[list[str]]:
     columns += [["label", "string"], ["status", "string"], ["message", "string"],
                 ["t_stop", "double"], ["t_fail", "double"]]
     columns += [[f"{m}_{a}", "double"] for m in METRICS for a in AXES]
+    columns += [[m, "double"] for m in VEHICLE_METRICS]
     return columns
 
 

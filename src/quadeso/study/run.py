@@ -20,6 +20,7 @@ from quadeso.errors import ConfigError, Interrupted, OutputError
 from quadeso.study.dataset import (
     MANIFEST,
     METRICS,
+    VEHICLE_METRICS,
     BadChunk,
     Rows,
     canonical,
@@ -101,6 +102,8 @@ def run_chunk(study: Study, k: int, progress: Callable[[int], None] | None = Non
         rows.t_stop[j] = res.t_stop[j]
         for m in METRICS:
             rows.metrics[m][j] = getattr(res, m)[j]
+        for m in VEHICLE_METRICS:
+            rows.vehicle[m][j] = getattr(res, m)[j]
     return chunk_table(study, k, list(range(start, stop)),
                   [study.point(i) for i in range(start, stop)], rows)
 

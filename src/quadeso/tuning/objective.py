@@ -2,8 +2,16 @@
 
 Every controller is scored by the same rule on the same runs.  The cost of a run that
 reached its final time is the sum over x, y and z of the chosen metric, plus
-``effort_weight`` times the sum of the per-axis effort, plus ``saturation_weight`` per second
-beyond ``max_saturated_s`` that a rotor spent at a limit.  A run that failed (flipped,
+``effort_weight`` times the sum of the per-axis effort, plus a penalty for each shared
+constraint it broke:
+
+* ``saturation_weight`` per second beyond ``max_saturated_s`` that a rotor spent at a limit;
+* ``tilt_weight`` per degree of largest tilt beyond ``max_tilt_deg``;
+* ``thrust_weight`` per unit of RMS thrust deviation from hover (a fraction of the weight,
+  :attr:`quadeso.result.Metrics.thrust_rms`) beyond ``max_thrust_rms``.
+
+The three constraints read the vehicle, not the controller, so they are in the same units for
+every controller.  A run that failed (flipped,
 diverged, singular) costs ``failure_cost`` times 2 - t_stop / duration: more than any run
 that flew, and less the longer it flew, so that a search can climb out of failing regions.
 The objective is the mean cost over the runs.
@@ -17,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from quadeso.errors import ConfigError
 from quadeso.validation import check_enum, check_nonnegative, check_positive
 
 
@@ -41,6 +50,15 @@ class Objective:
         Time a rotor may spend at a limit in one run before it costs [s].
     saturation_weight : float
         Cost per second beyond ``max_saturated_s``.
+    max_tilt_deg : float
+        Largest tilt (body z from vertical) a run may reach before it costs [deg].
+    tilt_weight : float
+        Cost per degree beyond ``max_tilt_deg``.
+    max_thrust_rms : float
+        RMS deviation of the applied thrust from the weight, as a fraction of the weight, a
+        run may reach before it costs.
+    thrust_weight : float
+        Cost per unit (per 100 % of the weight) beyond ``max_thrust_rms``.
     effort_weight : float
         Weight of the controller's per-axis effort int v^2 (0: none; its units differ
         between controllers, so it serves a tuning of one controller, not a comparison).
@@ -51,13 +69,22 @@ class Objective:
     metric: Metric = Metric.IAE
     max_saturated_s: float = 1.0
     saturation_weight: float = 10.0
+    max_tilt_deg: float = 80.0
+    tilt_weight: float = 1.0
+    max_thrust_rms: float = 1.0
+    thrust_weight: float = 100.0
     effort_weight: float = 0.0
     failure_cost: float = 1000.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "metric", check_enum("objective metric", self.metric, Metric))
-        for name in ("max_saturated_s", "saturation_weight", "effort_weight"):
+        for name in ("max_saturated_s", "saturation_weight", "tilt_weight", "max_thrust_rms",
+                     "thrust_weight", "effort_weight"):
             object.__setattr__(self, name, check_nonnegative(name, getattr(self, name)))
+        tilt = check_positive("max_tilt_deg", self.max_tilt_deg, unit="deg")
+        if tilt >= 180.0:
+            raise ConfigError(f"max_tilt_deg must be below 180 deg (upside down), got {tilt!r}")
+        object.__setattr__(self, "max_tilt_deg", tilt)
         object.__setattr__(self, "failure_cost", check_positive("failure_cost",
                                                                 self.failure_cost))
 
@@ -68,6 +95,10 @@ class Objective:
             value = value + self.effort_weight * np.sum(result.effort[:, :3], axis=1)
         over = np.nan_to_num(result.saturated_s, nan=0.0) - self.max_saturated_s
         value = value + self.saturation_weight * np.maximum(over, 0.0)
+        tilt = np.degrees(result.max_tilt) - self.max_tilt_deg
+        value = value + self.tilt_weight * np.maximum(tilt, 0.0)
+        thrust = result.thrust_rms - self.max_thrust_rms
+        value = value + self.thrust_weight * np.maximum(thrust, 0.0)
         failed = self.failure_cost * (2.0 - np.minimum(result.t_stop / duration, 1.0))
         ok = result.ok & np.isfinite(value)
         return np.where(ok, value, failed)
@@ -76,4 +107,6 @@ class Objective:
         """As plain data (what a tuning's record holds)."""
         return {"metric": self.metric.value, "max_saturated_s": self.max_saturated_s,
                 "saturation_weight": self.saturation_weight,
+                "max_tilt_deg": self.max_tilt_deg, "tilt_weight": self.tilt_weight,
+                "max_thrust_rms": self.max_thrust_rms, "thrust_weight": self.thrust_weight,
                 "effort_weight": self.effort_weight, "failure_cost": self.failure_cost}
