@@ -307,7 +307,7 @@ def test_each_shared_constraint_costs_its_weight_times_the_excess(field, limit, 
     objective = Objective(**{limit: 60.0 if field == "max_tilt" else 0.5,
                              weight: 2.0 if field == "max_tilt" else 200.0})
     zeros = np.zeros((2, 4))
-    run = {"iae": zeros + [[1.0, 2.0, 3.0, 9.0]], "effort": zeros, "t_stop": np.full(2, 5.0),
+    run = {"iae": np.tile([1.0, 2.0, 3.0, 9.0], (2, 1)), "effort": zeros, "t_stop": np.full(2, 5.0),
            "status": np.array(["ok", "ok"]), "saturated_s": np.full(2, np.nan),
            "max_tilt": np.radians([10.0, 10.0]), "thrust_rms": np.array([0.1, 0.1])}
     run[field] = np.array([run[field][0], value])

@@ -499,6 +499,47 @@ def evaluate_continuous(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
     return buf[0]["k"][0].copy(), status
 
 
+@jit
+def held_derivative(t, z, cmd, pp, pa, pd, pr, buf, out):
+    """d/dt of plant and actuation at (t, z) with the command ``cmd`` (4,) held, into ``out``.
+
+    ``out`` is (NP + NA,): the plant's derivative, then the actuation's.  Parameters as in
+    :func:`integrate`, ``buf`` from :func:`scratch`.  This is the loop cut at the plant input
+    (see :mod:`quadeso.linearize`); either execution.
+    """
+    w = buf[0]
+    bus = w["bus"]
+    copy_into(bus["cmd"], cmd)
+    x = z[0:NP]
+    xa = z[OA:OA + NA]
+    P.attitude(x, bus["att"])
+    disturb(t, x, pd[0], w["wd"], bus)
+    A.limited(bus["cmd"], pa[0], w["wa"], bus["u_lim"])
+    A.output(xa, bus["cmd"], pa[0], w["wa"], bus["u"])
+    P.derivative(t, x, bus["att"], bus["u"], bus["force"], bus["torque"], pp[0], out[0:NP])
+    A.derivative(xa, bus["cmd"], pa[0], w["wa"], out[OA:OA + NA])
+
+
+@jit
+def control_sample(t, z, s, h, pp, pa, ps, pd, pr, pe, pc, buf, out):
+    """Sampled execution: a control sample at (t, z, s) after the first; (s after it, status).
+
+    The controller and the estimator advance over the control period ``h`` from the
+    measurement of ``z`` without delay (the estimator does not start again); the signals (the
+    command among them) go into ``out`` (N_SIG,).  Parameters as in :func:`integrate`,
+    ``buf`` from :func:`scratch`.
+    """
+    w = buf[0]
+    copy_into(w["z"], z)
+    copy_into(w["s"], s)
+    hist = np.zeros((1, NM))
+    status = sample_into(t, w["z"], w["s"], np.int64(1), np.int64(0), h, pp[0], pa[0], ps[0],
+                         pd[0], pr[0], pe[0], pc[0], w["wa"], w["ws"], w["wd"], w["wr"],
+                         w["we"], w["wc"], w["bus"], hist)
+    store_signals(w["bus"], out)
+    return buf[0]["s"].copy(), status
+
+
 evaluate = evaluate_sampled if SAMPLED else evaluate_continuous
 """The loop at (t, z, s) outside the integrator: (dz/dt, status), signals into ``out``.
 
