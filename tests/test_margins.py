@@ -209,3 +209,31 @@ def test_a_measurement_delay_is_a_delay_line_in_the_model():
 
 # ------------------------------------------------------------------------------------------
 # Against the nonlinear loop
+
+
+# ------------------------------------------------------------------------------------------
+# Against the nonlinear loop
+
+
+@pytest.mark.parametrize("name", ["sf", "pid", "sf-eso"])
+def test_the_simulated_loop_fails_at_the_delay_the_linear_loop_predicts(name):
+    from quadeso.robustness import linear_delay_limit, nonlinear_delay_limit
+
+    rate = 200.0
+    sc = experiment_config("hover", name, execution="sampled", control_rate=rate, dt=0.005)
+    d = linear_delay_limit(linearize(sc))
+    assert 3 <= d <= 100
+    assert nonlinear_delay_limit(sc, max(d - 8, 0), d + 8) == pytest.approx(d, abs=1)
+    # the continuous loop's common delay margin, in samples, within a sample and the hold's
+    cont = next(r for r in margins(linearize(experiment_config("hover", name)))
+                if r.cut == "input all")
+    assert cont.delay_margin_s * rate == pytest.approx(d, abs=1.5)
+
+
+def test_the_common_gain_limits_of_the_linear_loop_are_its_gain_margins():
+    from quadeso.robustness import linear_gain_limits
+
+    model = linearize(experiment_config("hover", "sf"))
+    low, high = linear_gain_limits(model)
+    # the thrust loop's gain margin 5 bounds from above, the attitude loops' 0.2 from below
+    assert high == pytest.approx(5.0, rel=1e-5) and low == pytest.approx(0.2, rel=1e-5)

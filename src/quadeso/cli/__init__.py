@@ -2,7 +2,8 @@
 
 Reproduce the paper's Tables I and II and Figures 2 and 3 (``quadeso reproduce``), run one
 experiment with any controller and option (``quadeso simulate``), one scenario file
-(``quadeso run``) or a study of many (``quadeso study``, ``quadeso summarize``), compare every
+(``quadeso run``) or a study of many (``quadeso study``, ``quadeso summarize``; how each
+controller holds up on random vehicles: ``quadeso uncertainty``), compare every
 reading of the paper's open choices (``quadeso interpretations``), the controllers under ideal
 and realistic conditions (``quadeso conditions``, ``quadeso compare``), analyse the linear loop
 and choose the ESO's bandwidth (``quadeso analyze``), gather results in one HTML page
@@ -21,8 +22,8 @@ from collections.abc import Sequence
 from quadeso.cli.common import EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, EXIT_USAGE, Parser
 from quadeso.errors import QuadesoError
 
-COMMANDS = ("reproduce", "simulate", "run", "study", "summarize", "interpretations",
-            "conditions", "compare", "tune", "report", "analyze", "bench")
+COMMANDS = ("reproduce", "simulate", "run", "study", "summarize", "uncertainty",
+            "interpretations", "conditions", "compare", "tune", "report", "analyze", "bench")
 """Every command, in the order of ``quadeso --help``; ``quadeso.cli.NAME`` implements it with
 ``HELP``, ``add(parser)`` and ``run(args) -> exit code``."""
 
