@@ -317,6 +317,23 @@ def test_each_shared_constraint_costs_its_weight_times_the_excess(field, limit, 
     assert costs[1] == pytest.approx(6.0 + cost)
 
 
+def test_the_margin_constraint_costs_the_disk_margin_short_of_its_minimum():
+    from quadeso.linearize import linearize
+    from quadeso.margins import loop_margins
+
+    sc = experiment_config("hover", "sf")
+    alpha = loop_margins(linearize(sc).loop_at_input(), "input all").disk_margin
+    assert 0.5 < alpha < 0.9
+    assert Objective().margin_penalty(sc) == 0.0  # off by default
+    assert Objective(min_disk_margin=0.9, margin_weight=50.0).margin_penalty(sc) == \
+        pytest.approx(50.0 * (0.9 - alpha))
+    assert Objective(min_disk_margin=0.5).margin_penalty(sc) == 0.0
+    # a loop that is unstable at hover counts as no margin at all
+    bad = experiment_config("hover", "sf", execution="sampled", control_rate=100.0, dt=0.002,
+                            measurement_delay=50)
+    assert Objective(min_disk_margin=0.5, margin_weight=10.0).margin_penalty(bad) == 5.0
+
+
 @pytest.mark.parametrize("options,words", [
     ({"max_tilt_deg": 0.0}, "max_tilt_deg must be > 0"),
     ({"max_tilt_deg": 180.0}, "below 180"),

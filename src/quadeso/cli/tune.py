@@ -38,6 +38,10 @@ def add(p: argparse.ArgumentParser) -> None:
                    metavar="F", help="RMS deviation of the thrust from the weight, as a "
                                      "fraction of the weight, a run may reach before it costs "
                                      f"(default {Objective.max_thrust_rms:g})")
+    p.add_argument("--min-disk-margin", type=number("non-negative"), default=None,
+                   metavar="ALPHA", help="disk margin at the plant input (all channels) a "
+                                         "candidate's loop at hover needs before it costs "
+                                         f"(default {Objective.min_disk_margin:g}: off)")
     p.add_argument("--generations", type=int, default=None, metavar="N",
                    help="most CMA-ES generations (default 12)")
     p.add_argument("--popsize", type=int, default=None, metavar="N",
@@ -75,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
     objective = Objective(**{k: v for k, v in (("metric", args.metric),
                                                ("max_saturated_s", args.max_saturated),
                                                ("max_tilt_deg", args.max_tilt),
-                                               ("max_thrust_rms", args.max_thrust_rms))
+                                               ("max_thrust_rms", args.max_thrust_rms),
+                                               ("min_disk_margin", args.min_disk_margin))
                              if v is not None})
     search = Search(**{k: v for k, v in (("generations", args.generations),
                                          ("popsize", args.popsize), ("seed", args.seed))

@@ -135,7 +135,8 @@ def judge(controllers: Sequence[str], cases: Sequence[str],
     by_case: dict[str, list[Judged]] = {}
     for case, name, sc in built:
         result = run_batch(Batch(sc, draws.changes(sc, Role.HELD_OUT)), progress=False)
-        costs = objective.costs(result, np.full(draws.n, sc.duration))
+        costs = objective.costs(result, np.full(draws.n, sc.duration)) + \
+            objective.margin_penalty(sc)
         metric = np.sum(getattr(result, objective.metric.value)[:, :3], axis=1)
         by_case.setdefault(case, []).append(
             Judged(case, name, sc.label, name in fragments, costs, metric,

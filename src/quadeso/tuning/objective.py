@@ -11,7 +11,10 @@ constraint it broke:
   :attr:`quadeso.result.Metrics.thrust_rms`) beyond ``max_thrust_rms``.
 
 The three constraints read the vehicle, not the controller, so they are in the same units for
-every controller.  A run that failed (flipped,
+every controller.  A fourth is off by default: with ``min_disk_margin`` > 0, a candidate whose
+loop at hover (:func:`quadeso.linearize.linearize`, the nominal vehicle) has a disk margin at
+the plant input, all four channels at once, below it costs ``margin_weight`` per unit short
+on every run (an unstable or untrimmable loop counts as margin 0).  A run that failed (flipped,
 diverged, singular) costs ``failure_cost`` times 2 - t_stop / duration: more than any run
 that flew, and less the longer it flew, so that a search can climb out of failing regions.
 The objective is the mean cost over the runs.
@@ -59,6 +62,11 @@ class Objective:
         run may reach before it costs.
     thrust_weight : float
         Cost per unit (per 100 % of the weight) beyond ``max_thrust_rms``.
+    min_disk_margin : float
+        Disk margin (alpha, cut at the plant input in all channels) a candidate needs before
+        it costs (0: the constraint is off).
+    margin_weight : float
+        Cost per unit of disk margin short of ``min_disk_margin``.
     effort_weight : float
         Weight of the controller's per-axis effort int v^2 (0: none; its units differ
         between controllers, so it serves a tuning of one controller, not a comparison).
@@ -73,13 +81,15 @@ class Objective:
     tilt_weight: float = 1.0
     max_thrust_rms: float = 1.0
     thrust_weight: float = 100.0
+    min_disk_margin: float = 0.0
+    margin_weight: float = 100.0
     effort_weight: float = 0.0
     failure_cost: float = 1000.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "metric", check_enum("objective metric", self.metric, Metric))
         for name in ("max_saturated_s", "saturation_weight", "tilt_weight", "max_thrust_rms",
-                     "thrust_weight", "effort_weight"):
+                     "thrust_weight", "min_disk_margin", "margin_weight", "effort_weight"):
             object.__setattr__(self, name, check_nonnegative(name, getattr(self, name)))
         tilt = check_positive("max_tilt_deg", self.max_tilt_deg, unit="deg")
         if tilt >= 180.0:
@@ -103,10 +113,27 @@ class Objective:
         ok = result.ok & np.isfinite(value)
         return np.where(ok, value, failed)
 
+    def margin_penalty(self, scenario: Any) -> float:
+        """The margin constraint's cost of ``scenario``'s controller (0 when it is off)."""
+        if not self.min_disk_margin:
+            return 0.0
+        from quadeso.errors import QuadesoError
+        from quadeso.linearize import linearize
+        from quadeso.margins import loop_margins
+
+        try:
+            model = linearize(scenario)
+            alpha = (loop_margins(model.loop_at_input(), "input all").disk_margin
+                     if model.stable() else 0.0)
+        except QuadesoError:
+            alpha = 0.0
+        return self.margin_weight * max(0.0, self.min_disk_margin - alpha)
+
     def spec(self) -> dict[str, Any]:
         """As plain data (what a tuning's record holds)."""
         return {"metric": self.metric.value, "max_saturated_s": self.max_saturated_s,
                 "saturation_weight": self.saturation_weight,
                 "max_tilt_deg": self.max_tilt_deg, "tilt_weight": self.tilt_weight,
                 "max_thrust_rms": self.max_thrust_rms, "thrust_weight": self.thrust_weight,
+                "min_disk_margin": self.min_disk_margin, "margin_weight": self.margin_weight,
                 "effort_weight": self.effort_weight, "failure_cost": self.failure_cost}

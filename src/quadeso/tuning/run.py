@@ -207,7 +207,9 @@ def evaluate(space: Space, bases: Sequence[tuple[str, Scenario]], draws: Draws, 
             result = run_batch(Batch(base, vary), progress=False)
             runs += len(good) * n
             each = objective.costs(result, np.full(len(good) * n, base.duration))
-            cost[good] = each.reshape(len(good), n).mean(axis=1)
+            cost[good] = each.reshape(len(good), n).mean(axis=1) + [
+                objective.margin_penalty(replace(base, controller=records[p][0],
+                                                 estimator=records[p][1])) for p in good]
         total += cost
     return total / len(bases), runs
 
