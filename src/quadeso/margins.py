@@ -24,15 +24,17 @@ at once, gain and phase margins are those of the disk (a simultaneous, independe
 every channel) and the delay margin is that of one delay common to every channel (from the
 eigenvalues of L(jw)).
 
-Gain and phase margins come from python-control's ``stability_margins``; the peaks and the
-delay margin from the frequency response on :func:`frequency_grid`, refined around each
-extremum and crossing.
+Gain, phase and delay margins come from the frequency response (python-control's) on
+:func:`frequency_grid`, each crossing refined by Brent's method on L: python-control's own
+``stability_margins`` misses crossings of sampled loops (it returned no gain crossover for the
+realistic PID's thrust loop, whose delay margin is 0.18 s), and one sweep serves both
+executions.  The disk margin of one channel is python-control's ``disk_margins`` on the same
+grid; of several, slycot's structured singular value through it.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -177,6 +179,40 @@ def _delay_margin(l_jw: np.ndarray, omega: np.ndarray) -> tuple[float, float]:
     return best, where
 
 
+def _siso_margins(loop: control.StateSpace, omega: np.ndarray,
+                  l_jw: np.ndarray) -> tuple[float, float, float, float, float]:
+    """(gain margin, lower gain margin, phase margin [deg], delay margin [s], its crossover).
+
+    Crossings of the grid are refined by Brent's method on L itself.
+    """
+    from scipy.optimize import brentq
+
+    def at(w: float) -> complex:
+        return complex(_response(loop, np.array([w]))[0, 0, 0])
+
+    up, down = math.inf, 0.0
+    imag = l_jw.imag
+    for i in np.flatnonzero(np.sign(imag[:-1]) * np.sign(imag[1:]) < 0):
+        w = brentq(lambda x: at(x).imag, omega[i], omega[i + 1], xtol=1e-14, rtol=1e-12)
+        value = at(w)
+        if value.real < 0.0:
+            g = 1.0 / abs(value)
+            if g > 1.0:
+                up = min(up, g)
+            else:
+                down = max(down, g)
+    phase, delay, where = math.inf, math.inf, math.nan
+    excess = np.abs(l_jw) - 1.0
+    for i in np.flatnonzero(np.sign(excess[:-1]) * np.sign(excess[1:]) < 0):
+        w = brentq(lambda x: abs(at(x)) - 1.0, omega[i], omega[i + 1], xtol=1e-14,
+                   rtol=1e-12)
+        lag = (np.angle(at(w)) + math.pi) % (2.0 * math.pi)
+        phase = min(phase, math.degrees(min(lag, 2.0 * math.pi - lag)))
+        if lag / w < delay:
+            delay, where = lag / w, w
+    return up, down, phase, delay, where
+
+
 def _disk_margin(loop: control.StateSpace, omega: np.ndarray) -> float:
     """The symmetric disk margin: on ``omega`` (SISO), or on a coarse grid then refined."""
     import control
@@ -201,29 +237,16 @@ def _disk(alpha: float) -> tuple[float, float]:
 def loop_margins(loop: control.StateSpace, cut: str,
                  omega: np.ndarray | None = None) -> Margins:
     """The margins of the loop transfer ``loop`` (negative-feedback convention; see the module)."""
-    import control
-
     omega = frequency_grid(loop) if omega is None else np.asarray(omega, dtype=float)
     n = loop.ninputs
     l_jw = _response(loop, omega)
     ms, mt = _peaks(l_jw)
     alpha = _disk_margin(loop, omega)
     disk_gain, disk_phase = _disk(alpha)
-    delay, where = _delay_margin(l_jw, omega)
     if n == 1:
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            # python-control tries polynomial roots first and says when it falls back to the
-            # frequency response; either result is what it returns
-            warnings.simplefilter("ignore")
-            gm, pm, _, _, wgc, _ = control.stability_margins(loop, returnall=True)
-        gm = np.asarray(gm, dtype=float)
-        up = gm[gm > 1.0]
-        down = gm[gm < 1.0]
-        gain_up = float(up.min()) if up.size else math.inf
-        gain_down = float(down.max()) if down.size else 0.0
-        pms = np.abs(np.asarray(pm, dtype=float))
-        phase = float(pms.min()) if pms.size and np.asarray(wgc).size else math.inf
+        gain_up, gain_down, phase, delay, where = _siso_margins(loop, omega, l_jw[:, 0, 0])
     else:
+        delay, where = _delay_margin(l_jw, omega)
         gain_up, gain_down, phase = disk_gain, 1.0 / disk_gain, disk_phase
     return Margins(cut=cut, channels=n, gain_margin=gain_up, gain_margin_low=gain_down,
                    phase_margin_deg=phase, delay_margin_s=delay, crossover=where,
