@@ -237,3 +237,19 @@ def test_the_common_gain_limits_of_the_linear_loop_are_its_gain_margins():
     low, high = linear_gain_limits(model)
     # the thrust loop's gain margin 5 bounds from above, the attitude loops' 0.2 from below
     assert high == pytest.approx(5.0, rel=1e-5) and low == pytest.approx(0.2, rel=1e-5)
+
+
+def test_the_lqr_loop_is_k_times_its_model_and_keeps_kalmans_margins():
+    # u = u_hover - K x at hover: cut at the plant input the loop is K (sI - A)^-1 B of the
+    # model it was designed on, and the return difference inequality of LQR (diagonal R)
+    # guarantees each channel a gain margin of [1/2, inf) and a phase margin of 60 deg
+    sc = experiment_config("hover", "lqr")
+    design = sc.controller.design(sc.plant)
+    model = linearize(sc)
+    want = control.ss(design.a, design.b, design.gain, np.zeros((4, 4)))
+    w = np.geomspace(0.05, 100.0, 30)
+    np.testing.assert_allclose(model.loop_at_input().frequency_response(w).complex,
+                               want.frequency_response(w).complex, rtol=1e-5, atol=1e-4)
+    for r in margins(model)[:4]:
+        assert math.isinf(r.gain_margin) and r.gain_margin_low <= 0.5 + 1e-9, r
+        assert r.phase_margin_deg >= 60.0 - 1e-6, r
