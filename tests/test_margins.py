@@ -253,3 +253,11 @@ def test_the_lqr_loop_is_k_times_its_model_and_keeps_kalmans_margins():
     for r in margins(model)[:4]:
         assert math.isinf(r.gain_margin) and r.gain_margin_low <= 0.5 + 1e-9, r
         assert r.phase_margin_deg >= 60.0 - 1e-6, r
+
+
+def test_a_delayed_sampled_run_loads_its_compiled_loop_from_the_command_line(capsys):
+    from quadeso.cli import main
+
+    code = main(["simulate", "--controller", "sf", "--execution", "sampled", "--control-rate",
+                 "100", "--measurement-delay", "5", "--duration", "1", "--metrics-only"])
+    assert code == 0, capsys.readouterr().err

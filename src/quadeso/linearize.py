@@ -173,13 +173,13 @@ def _trim(sc: Scenario, kernel, packed) -> tuple[np.ndarray, np.ndarray]:
     from quadeso.watch import new_control
 
     empty = (np.zeros((0, kernel.NZ)), np.zeros((0, kernel.NS)), np.zeros((0, kernel.N_SIG)))
-    code, _, _, z, s, _, _ = kernel.integrate(
+    code, steps, _, z, s, _, _ = kernel.integrate(
         *packed.args(), packed.z0, packed.s0, sc.dt, sc.n_steps, sc.steps_per_sample,
         sc.measurement_delay, 0, *empty, new_control(1), 0)
     status = status_of(code)
     if not status.ok:
         raise TrimError(f"{sc.label}: the still hover at {sc.initial.position} m does not "
-                        f"fly: {status.message(sc.n_steps * sc.dt)}; the loop has no trim to "
+                        f"fly: {status.message(steps * sc.dt)}; the loop has no trim to "
                         f"linearize at")
     return z, s
 

@@ -6,7 +6,10 @@ Each source is a folder written with ``--out`` (``reproduce``, ``compare``, ``an
 embedded as data URIs, so the page needs no other file, with the loading="lazy" off so that
 printing shows them all) and its settings (every ``.json``
 that carries a scenario or a quadeso version, shown folded), then the versions of quadeso and
-the libraries that wrote the page.  The layout is one column that fits a phone's width;
+the libraries that wrote the page.  A folder of ``quadeso analyze --controller`` (its
+``margins.md`` or ``margins.json``) gets a section "Margins" with the margins table (from the
+JSON when the table is missing), its Bode and Nyquist figures and its settings
+(:func:`margins_section`).  The layout is one column that fits a phone's width;
 wide tables scroll inside their box.
 
 Tables are read as UTF-8 (by :func:`quadeso.scenario_file.read_text`, as every file quadeso
@@ -152,6 +155,50 @@ def _figure(path: Path) -> str:
             f"<figcaption>{name}</figcaption></figure>")
 
 
+def margins_section(files: list[Path]) -> tuple[str | None, set[Path]]:
+    """The section "Margins" of a folder's files, and the files it shows.
+
+    (None, set()) when the folder holds neither ``margins.md`` nor ``margins.json`` (the
+    files of :func:`quadeso.margin_analysis.write_margins`).  The section shows the table,
+    the figures of :data:`quadeso.margin_analysis.MARGIN_FIGURES` that are there, and the
+    settings of ``margins.json``.
+    """
+    from quadeso.margin_analysis import (
+        MARGIN_FIGURES,
+        MARGIN_JSON,
+        MARGIN_TABLE,
+        markdown_of_record,
+    )
+    from quadeso.scenario_file import check_nesting, read_text
+
+    by_name = {p.name: p for p in files}
+    table, record = by_name.get(MARGIN_TABLE), by_name.get(MARGIN_JSON)
+    if table is None and record is None:
+        return None, set()
+    body = ['<section class="margins"><h3>Margins</h3>']
+    if table is not None:
+        body.append(markdown_to_html(read_text(table, "table (.md)", limit=None)))
+    else:
+        text = read_text(record, "JSON file", limit=None)
+        check_nesting(text, str(record), "json")
+        try:
+            body.append(markdown_to_html(markdown_of_record(json.loads(text))))
+        except (ValueError, KeyError, TypeError, AttributeError):
+            body.append(f"<p>{html.escape(record.name)} holds no margins table of "
+                        f"quadeso's</p>")
+    shown = {p for p in (table, record) if p is not None}
+    for name in MARGIN_FIGURES:
+        if name in by_name:
+            body.append(_figure(by_name[name]))
+            shown.add(by_name[name])
+    if record is not None:
+        settings = _settings(record)
+        if settings:
+            body.append(settings)
+    body.append("</section>")
+    return "".join(body), shown
+
+
 def versions() -> dict[str, str]:
     """quadeso's, the libraries' and Python's versions, and the platform."""
     import quadeso
@@ -179,13 +226,16 @@ def build_report(sources: list[Path], title: str = "quadeso report") -> str:
             raise ConfigError(f"report: {str(src)!r} is not a folder of results (write one with "
                               f"a command's --out DIR)")
         files = sorted(p for p in src.iterdir() if p.is_file())
+        margins, shown = margins_section(files)
+        files = [p for p in files if p not in shown]
         tables = [p for p in files if p.suffix == ".md"]
         figures = [p for p in files if p.suffix == ".png"]
-        if not tables and not figures:
+        if not tables and not figures and margins is None:
             raise ConfigError(f"report: {str(src)!r} has no tables (.md) or figures (.png)")
         body = [f"<h2>{html.escape(src.name)}</h2>"]
         body += [markdown_to_html(read_text(p, "table (.md)", limit=None)) for p in tables]
         body += [_figure(p) for p in figures]
+        body += [margins] if margins is not None else []
         body += [s for s in (_settings(p) for p in files if p.suffix == ".json") if s]
         parts.append(f"<section>{''.join(body)}</section>")
     rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{html.escape(v)}</td></tr>"
@@ -199,4 +249,4 @@ def build_report(sources: list[Path], title: str = "quadeso report") -> str:
             f"</body></html>\n")
 
 
-__all__ = ["build_report", "markdown_to_html", "versions"]
+__all__ = ["build_report", "margins_section", "markdown_to_html", "versions"]

@@ -6,7 +6,8 @@ experiment with any controller and option (``quadeso simulate``), one scenario f
 controller holds up on random vehicles: ``quadeso uncertainty``), compare every
 reading of the paper's open choices (``quadeso interpretations``), the controllers under ideal
 and realistic conditions (``quadeso conditions``, ``quadeso compare``), analyse the linear loop
-and choose the ESO's bandwidth (``quadeso analyze``), gather results in one HTML page
+and choose the ESO's bandwidth, or measure the stability margins of any controller's loop
+(``quadeso analyze``), gather results in one HTML page
 (``quadeso report``) or time quadeso against scipy and python-control (``quadeso bench``).
 ``quadeso COMMAND --help`` lists each command's options and their defaults.
 """

@@ -1,47 +1,102 @@
-"""``quadeso analyze``: the linear loop of one translational axis and the ESO's bandwidth."""
+"""``quadeso analyze``: the linear loop of one translational axis, or any controller's margins.
+
+Without ``--controller`` (or ``--scenario``) it is the one-axis linear analysis of SF and
+SF-ESO: the disturbance and noise transfer functions and the ESO bandwidth they suggest.
+With ``--controller NAME`` (any registered controller, in the hover experiment) or
+``--scenario FILE`` it measures the stability margins of that loop linearized at hover
+(:mod:`quadeso.margin_analysis`), at the plant input and at the measurement.  The options of
+one analysis are refused in the other.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
 
+from quadeso.blocks.control import CONTROLLERS
+from quadeso.blocks.control.dfl import Feedback
 from quadeso.cli.common import (
     add_json,
     add_out,
     compute,
+    figures_installed,
     number,
     prepare_out,
     require_figures,
+    warm_core,
 )
+from quadeso.cli.options import add_scenario_options, scenario_namespace, scenario_of
 from quadeso.errors import ConfigError
 
-HELP = ("linear analysis of one translational axis: disturbance and noise transfer functions, "
-        "bandwidth suggestion")
+if TYPE_CHECKING:
+    from quadeso.scenario import Scenario
+
+HELP = ("linear analysis of one translational axis (disturbance and noise transfer "
+        "functions, bandwidth suggestion), or with --controller the stability margins of any "
+        "controller's loop at hover")
+
+LINEAR_DEFAULTS = {"noise": 1e-3, "rate": 100.0, "band": [0.5, 3.0], "accel": 1.0,
+                   "feedback": "estimated", "omega_q": [10.0, 20.0, 70.0]}
+"""Defaults of the one-axis linear analysis (its options are None when not given)."""
+
+LINEAR_OPTIONS = {"noise": "--noise", "rate": "--rate", "band": "--band", "accel": "--accel",
+                  "authority": "--authority"}
+"""Options of the one-axis linear analysis alone."""
+
+SCENARIO_OPTIONS = {"reading": "--reading", "conditions": "--conditions",
+                    "execution": "--execution", "control_rate": "--control-rate",
+                    "measurement_delay": "--measurement-delay", "plant": "--plant",
+                    "eso_discretization": "--eso-discretization"}
+"""Scenario options (:func:`quadeso.cli.options.add_scenario_options`) of the margins.  The
+others change nothing in the loop at its still hover (disturbances, sensors, seeds,
+duration, initial state: :func:`quadeso.linearize.still_hover`)."""
+
+SHARED_SCENARIO_OPTIONS = {"omega_q": "--omega-q", "feedback": "--feedback"}
+"""Options of both analyses that set the scenario of the margins."""
 
 
 def add(p: argparse.ArgumentParser) -> None:
     """The command's options."""
-    p.add_argument("--noise", type=number("non-negative"), default=1e-3, metavar="M",
-                   help="position noise, standard deviation [m] (default: %(default)g)")
-    p.add_argument("--rate", type=number("positive"), default=100.0, metavar="HZ",
-                   help="rate of the position samples [Hz] (default: %(default)g)")
-    p.add_argument("--band", type=number("positive"), nargs=2, default=[0.5, 3.0],
+    g = p.add_argument_group("one translational axis (without --controller)")
+    g.add_argument("--noise", type=number("non-negative"), default=None, metavar="M",
+                   help="position noise, standard deviation [m] (default: 0.001)")
+    g.add_argument("--rate", type=number("positive"), default=None, metavar="HZ",
+                   help="rate of the position samples [Hz] (default: 100)")
+    g.add_argument("--band", type=number("positive"), nargs=2, default=None,
                    metavar=("LO", "HI"), help="angular frequencies the disturbance occupies "
                    "[rad/s] (default: 0.5 3, those of (31))")
-    p.add_argument("--accel", type=number("non-negative"), default=1.0, metavar="A",
-                   help="disturbance force per unit mass, amplitude [m/s^2] (default: "
-                        "%(default)g)")
-    p.add_argument("--feedback", choices=["true", "estimated"], default="estimated",
-                   help="states the SF acts on: the true ones (ideal sensing) or the ESO's "
-                        "estimates (measured outputs; default)")
-    p.add_argument("--authority", type=number("positive"), default=None, metavar="V",
+    g.add_argument("--accel", type=number("non-negative"), default=None, metavar="A",
+                   help="disturbance force per unit mass, amplitude [m/s^2] (default: 1)")
+    g.add_argument("--authority", type=number("positive"), default=None, metavar="V",
                    help="largest |v| the actuators give [m/s^4] (default: the reference "
                         "rotors' at hover, g tau_max / I)")
-    p.add_argument("--omega-q", type=number("positive"), nargs="+", default=[10.0, 20.0, 70.0],
+    m = p.add_argument_group("margins of a controller's loop at hover (--controller or "
+                             "--scenario)")
+    m.add_argument("--controller", choices=list(CONTROLLERS), default=None,
+                   help="measure the stability margins of this controller's loop in the hover "
+                        "experiment, linearized at hover (the controllers: quadeso simulate "
+                        "--help)")
+    m.add_argument("--scenario", type=Path, default=None, metavar="FILE",
+                   help="measure the margins of the loop of this scenario file (or of the "
+                        "scenario a CSV or JSON result of quadeso carries) at hover")
+    add_scenario_options(m, SCENARIO_OPTIONS)
+    b = p.add_argument_group("both analyses")
+    b.add_argument("--feedback", choices=[e.value for e in Feedback], default=None,
+                   help="states the SF acts on: the true ones (ideal sensing) or the ESO's "
+                        "estimates (measured outputs; default); with --controller, of a "
+                        "feedback linearization (sf, sf-eso, ...): true, nominal or "
+                        "estimated (default: from --reading)")
+    b.add_argument("--omega-q", type=number("positive"), nargs="+", default=None,
                    metavar="W", help="ESO bandwidths [rad/s] drawn in the Bode figure "
-                   "(default: 10 20 70)")
-    add_out(p, "write analysis.md, analysis.json, bode.png and tradeoff.png here (default: "
-               "print only)")
+                   "(default: 10 20 70); with --controller the one bandwidth of the "
+                   "translational ESO (the LDO's lambda with sf-ldo)")
+    add_out(p, "write analysis.md, analysis.json, bode.png and tradeoff.png here; with "
+               "--controller margins.md, margins.json, margins.csv and the Bode and Nyquist "
+               "figures bode_input.png, nyquist_input.png, bode_output.png, "
+               "nyquist_output.png (default: print only)")
     add_json(p, "the results")
 
 
@@ -84,7 +139,112 @@ def _option(args: argparse.Namespace, name: str) -> str:
     return f"--{name} {shown}"
 
 
+def _given(args: argparse.Namespace, options: dict[str, str]) -> list[str]:
+    """The flags of ``options`` set to something other than their defaults."""
+    defaults = vars(scenario_namespace(argparse.Namespace()))
+    return [flag for dest, flag in options.items()
+            if getattr(args, dest) is not None and getattr(args, dest) != defaults.get(dest)]
+
+
+def _refuse(flags: list[str], why: str) -> None:
+    """ConfigError naming ``flags`` when there are any; ``{them}`` in ``why``: it or them."""
+    if flags:
+        raise ConfigError(f"{', '.join(flags)}: " + why.format(
+            them="it" if len(flags) == 1 else "them"))
+
+
 def run(args: argparse.Namespace) -> int:
+    """The one-axis linear analysis, or with ``--controller`` / ``--scenario`` the margins."""
+    if args.controller is not None or args.scenario is not None:
+        return run_margins(args)
+    _refuse(_given(args, SCENARIO_OPTIONS),
+            "for the margins of a controller's loop; add --controller NAME (or --scenario "
+            "FILE), or drop {them}")
+    if args.feedback == Feedback.NOMINAL.value:
+        raise ConfigError("--feedback nominal: the one-axis analysis has SF on the true "
+                          "states or on the ESO's estimates (nominal is for --controller)")
+    for key, value in LINEAR_DEFAULTS.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    return run_linear(args)
+
+
+def margins_scenario(args: argparse.Namespace) -> Scenario:
+    """The scenario whose margins the options ask for (the hover experiment of a controller).
+
+    Options of the one-axis analysis, and scenario options beside a scenario file (which sets
+    the scenario), are refused naming them.
+    """
+    _refuse(_given(args, LINEAR_OPTIONS),
+            "for the one-axis linear analysis, which --controller and --scenario replace "
+            "by the margins of the loop; drop {them}")
+    if args.scenario is not None:
+        from quadeso.scenario_file import embedded_scenario
+
+        if args.controller is not None:
+            raise ConfigError(f"--controller {args.controller} and --scenario "
+                              f"{args.scenario}: give one of them (the file names its "
+                              f"controller)")
+        _refuse(_given(args, {**SCENARIO_OPTIONS, **SHARED_SCENARIO_OPTIONS}),
+                f"the scenario file {args.scenario} sets the scenario; drop {{them}} (or "
+                f"give --controller NAME with {{them}})")
+        return embedded_scenario(args.scenario)
+    omega_q = args.omega_q
+    if omega_q is not None and len(omega_q) != 1:
+        raise ConfigError(f"--omega-q {' '.join(f'{w:g}' for w in omega_q)}: with "
+                          f"--controller, give the one bandwidth of the observer")
+    ns = scenario_namespace(args, omega_q=None if omega_q is None else omega_q[0])
+    return scenario_of(ns, "hover", args.controller)
+
+
+def run_margins(args: argparse.Namespace) -> int:
+    """Print the margins of the loop; with ``--out`` write them and the figures.
+
+    Every option is checked and the output folder prepared before the loop is linearized; a
+    trim that fails or an unstable loop is a one-line error (the folder created for it is
+    removed).  Without matplotlib the figures are skipped, saying so on stderr.  With
+    ``--json`` the JSON line is the last line of stdout.
+    """
+    from quadeso.export import json_safe
+    from quadeso.linearize import still_hover
+    from quadeso.margin_analysis import (
+        MARGIN_CSV,
+        MARGIN_FIGURES,
+        MARGIN_JSON,
+        MARGIN_TABLE,
+        analyze_margins,
+        margins_text,
+        write_margins,
+    )
+
+    scenario = margins_scenario(args)
+    figures = args.out is not None and figures_installed()
+    if args.out is not None and not figures:
+        print("quadeso analyze: the figures need matplotlib, which is not installed: pip "
+              "install 'quadeso[figures]' (or matplotlib); writing the tables only",
+              file=sys.stderr)
+    names = [MARGIN_TABLE, MARGIN_JSON, MARGIN_CSV] + (list(MARGIN_FIGURES) if figures else [])
+    out = prepare_out(args.out, names)
+    compute(out, lambda: warm_core([still_hover(scenario)]), keep_partial=False)
+    analysis, _, _ = compute(out, lambda: analyze_margins(scenario), keep_partial=False)
+    print(margins_text(analysis))
+    if out is not None:
+        def write() -> list:
+            paths = write_margins(analysis, out.path)
+            if figures:
+                from quadeso.margin_plots import margin_figures
+
+                paths += margin_figures(analysis, out.path)
+            return paths
+
+        paths, _, _ = compute(out, write, keep_partial=False)
+        print(f"wrote {', '.join(p.name for p in paths)} to {args.out}/")
+    if args.json:  # last, so that a reader of the last line of stdout gets the JSON
+        print(json.dumps(json_safe(analysis.record()), allow_nan=False))
+    return 0
+
+
+def run_linear(args: argparse.Namespace) -> int:
     """Print the bandwidth trade-off; with ``--out`` write it and the figures.
 
     Every input is checked and every number computed before anything is printed or the

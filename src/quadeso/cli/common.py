@@ -75,11 +75,16 @@ def prepare_out(path: Path | None, names: list[str]):
     return prepare_output_dir(path, names)
 
 
-def require_figures(what: str) -> None:
-    """ConfigError before any work when figures are asked for and matplotlib is missing."""
+def figures_installed() -> bool:
+    """Whether matplotlib, which quadeso's figures need, is installed."""
     import importlib.util
 
-    if importlib.util.find_spec("matplotlib") is None:
+    return importlib.util.find_spec("matplotlib") is not None
+
+
+def require_figures(what: str) -> None:
+    """ConfigError before any work when figures are asked for and matplotlib is missing."""
+    if not figures_installed():
         raise ConfigError(f"{what} needs matplotlib, which is not installed: pip install "
                           f"'quadeso[figures]' (or matplotlib)")
 

@@ -1,6 +1,7 @@
 """The options that define a scenario, and the one place where they become one.
 
-``simulate`` and ``reproduce`` share these options.  :func:`scenario_of` turns them into a
+``simulate`` and ``reproduce`` share these options (``analyze --controller`` some of them, with
+:func:`scenario_namespace`).  :func:`scenario_of` turns them into a
 :class:`quadeso.scenario.Scenario` through :func:`quadeso.experiments.experiment_config`: the
 presets (reading, conditions, execution) as its settings, the observer flags as changes to
 whichever estimator the run has (the ESO's or the LDO's fields of the same name).
@@ -9,6 +10,7 @@ whichever estimator the run has (the ESO's or the LDO's fields of the same name)
 from __future__ import annotations
 
 import argparse
+from collections.abc import Collection
 
 from quadeso.blocks.control.dfl import Feedback
 from quadeso.blocks.estimation import Discretization, EsoInit, EsoSettings
@@ -67,67 +69,104 @@ torque_step.__name__ = "torque step"
 sensor_bias.__name__ = "sensor bias"
 
 
-def add_scenario_options(p: argparse.ArgumentParser) -> None:
-    """The options of a scenario of the paper's experiments (``simulate``, ``reproduce``)."""
-    p.add_argument("--reading", choices=list(READINGS), default=None,
-                   help=f"preset of the paper's open choices (default: {DEFAULT_READING})")
-    p.add_argument("--feedback", choices=[e.value for e in Feedback], default=None,
-                   help="states the SF acts on: the true states w of (26), the same computed "
-                        "with the nominal model, or the ESO's estimates (default: from "
-                        "--reading)")
-    p.add_argument("--entry", choices=[e.value for e in DisturbanceEntry], default=None,
-                   help="where the disturbance enters: as a force, or added to the "
-                        "linearized input (default: from --reading)")
-    p.add_argument("--eso-init", choices=[e.value for e in EsoInit], default=None,
-                   help="initial ESO state: zero or the true state (default: from --reading)")
-    p.add_argument("--torque-step", type=torque_step, action="append", default=None,
-                   metavar="T:TPHI,TTHETA,TPSI[:DUR]",
-                   help="add a body torque [N m] from time T [s] (for DUR s; repeatable)")
-    p.add_argument("--sensor-bias", type=sensor_bias, action="append", default=None,
-                   metavar="X,Y,Z[:PHI,THETA,PSI]",
-                   help="add a constant bias [m, rad] to the measured position and attitude "
-                        "(repeatable)")
-    p.add_argument("--dt", type=number("positive"), default=None, metavar="S",
-                   help=f"RK4 step [s] (default {DEFAULT_DT}; with --execution sampled the "
-                        f"largest step <= {DEFAULT_DT} that divides the control period)")
-    p.add_argument("--duration", type=number("positive"), default=None, metavar="S",
-                   help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
-    p.add_argument("--omega-q", type=number("positive"), default=None, metavar="RAD_S",
-                   help=f"translational ESO bandwidth (the LDO's lambda with sf-ldo) [rad/s] "
-                        f"(default {EsoSettings().omega_q:g})")
-    p.add_argument("--initial-thrust", type=number("any"), default=None, metavar="N",
-                   help="zeta(0) [N] (default m g; 0 is the paper's literal, singular value)")
-    p.add_argument("--engine", choices=[e.value for e in Engine], default=Engine.COMPILED.value,
-                   help="integrator: compiled RK4, the same RK4 interpreted, or scipy solve_ivp "
-                        "(default: %(default)s)")
-    p.add_argument("--execution", choices=[e.value for e in Execution], default=None,
-                   help="controller and observer inside every RK4 stage, or sampled at "
-                        "--control-rate with zero-order hold (default: continuous; sampled "
-                        "under --conditions realistic)")
-    p.add_argument("--conditions", choices=[c.value for c in Conditions],
-                   default=Conditions.IDEAL.value,
-                   help="the paper's ideal loop, or the realistic preset: 500 Hz sampled "
-                        "control, rotors with limits and 30 ms lag, 100 Hz mocap, wind with "
-                        "turbulence (default: %(default)s)")
-    p.add_argument("--plant", choices=[m.value for m in PlantModel], default=None,
-                   help="plant model: the paper's eqs. (1)-(6) or the Newton-Euler rigid body "
-                        "(default: paper)")
-    p.add_argument("--seed", type=int, default=None, metavar="N",
-                   help="seed of sensor noise and turbulence (default 0)")
-    p.add_argument("--control-rate", type=number("positive"), default=None, metavar="HZ",
-                   help="control and observer rate [Hz] for --execution sampled (required "
-                        "there)")
-    p.add_argument("--measurement-delay", type=int, default=0, metavar="K",
-                   help="samples by which measurements arrive late (sampled; default 0)")
-    p.add_argument("--eso-discretization", choices=[e.value for e in Discretization],
-                   default=None,
-                   help="sampled ESO (or LDO): exact zero-order hold or forward Euler "
-                        f"(default: {EsoSettings().discretization.value})")
+def add_scenario_options(p: argparse.ArgumentParser,
+                         names: Collection[str] | None = None) -> None:
+    """The options of a scenario of the paper's experiments (``simulate``, ``reproduce``).
+
+    ``names``: the options to add, by destination (``"control_rate"`` for
+    ``--control-rate``); by default every one.  A command that takes some of them builds its
+    scenario with :func:`scenario_namespace` and :func:`scenario_of`.
+    """
+    added: set[str] = set()
+
+    def add(flag: str, **kwargs) -> None:
+        dest = flag.lstrip("-").replace("-", "_")
+        if names is None or dest in names:
+            p.add_argument(flag, **kwargs)
+            added.add(dest)
+
+    add("--reading", choices=list(READINGS), default=None,
+        help=f"preset of the paper's open choices (default: {DEFAULT_READING})")
+    add("--feedback", choices=[e.value for e in Feedback], default=None,
+        help="states the SF acts on: the true states w of (26), the same computed "
+             "with the nominal model, or the ESO's estimates (default: from "
+             "--reading)")
+    add("--entry", choices=[e.value for e in DisturbanceEntry], default=None,
+        help="where the disturbance enters: as a force, or added to the "
+             "linearized input (default: from --reading)")
+    add("--eso-init", choices=[e.value for e in EsoInit], default=None,
+        help="initial ESO state: zero or the true state (default: from --reading)")
+    add("--torque-step", type=torque_step, action="append", default=None,
+        metavar="T:TPHI,TTHETA,TPSI[:DUR]",
+        help="add a body torque [N m] from time T [s] (for DUR s; repeatable)")
+    add("--sensor-bias", type=sensor_bias, action="append", default=None,
+        metavar="X,Y,Z[:PHI,THETA,PSI]",
+        help="add a constant bias [m, rad] to the measured position and attitude "
+             "(repeatable)")
+    add("--dt", type=number("positive"), default=None, metavar="S",
+        help=f"RK4 step [s] (default {DEFAULT_DT}; with --execution sampled the "
+             f"largest step <= {DEFAULT_DT} that divides the control period)")
+    add("--duration", type=number("positive"), default=None, metavar="S",
+        help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
+    add("--omega-q", type=number("positive"), default=None, metavar="RAD_S",
+        help=f"translational ESO bandwidth (the LDO's lambda with sf-ldo) [rad/s] "
+             f"(default {EsoSettings().omega_q:g})")
+    add("--initial-thrust", type=number("any"), default=None, metavar="N",
+        help="zeta(0) [N] (default m g; 0 is the paper's literal, singular value)")
+    add("--engine", choices=[e.value for e in Engine], default=Engine.COMPILED.value,
+        help="integrator: compiled RK4, the same RK4 interpreted, or scipy solve_ivp "
+             "(default: %(default)s)")
+    add("--execution", choices=[e.value for e in Execution], default=None,
+        help="controller and observer inside every RK4 stage, or sampled at "
+             "--control-rate with zero-order hold (default: continuous; sampled "
+             "under --conditions realistic)")
+    add("--conditions", choices=[c.value for c in Conditions],
+        default=Conditions.IDEAL.value,
+        help="the paper's ideal loop, or the realistic preset: 500 Hz sampled "
+             "control, rotors with limits and 30 ms lag, 100 Hz mocap, wind with "
+             "turbulence (default: %(default)s)")
+    add("--plant", choices=[m.value for m in PlantModel], default=None,
+        help="plant model: the paper's eqs. (1)-(6) or the Newton-Euler rigid body "
+             "(default: paper)")
+    add("--seed", type=int, default=None, metavar="N",
+        help="seed of sensor noise and turbulence (default 0)")
+    add("--control-rate", type=number("positive"), default=None, metavar="HZ",
+        help="control and observer rate [Hz] for --execution sampled (required "
+             "there)")
+    add("--measurement-delay", type=int, default=0, metavar="K",
+        help="samples by which measurements arrive late (sampled; default 0)")
+    add("--eso-discretization", choices=[e.value for e in Discretization],
+        default=None,
+        help="sampled ESO (or LDO): exact zero-order hold or forward Euler "
+             f"(default: {EsoSettings().discretization.value})")
+    unknown = sorted(set(names or ()) - added)
+    if unknown:
+        raise ValueError(f"no scenario option {', '.join(unknown)}")
 
 
 def _sampled(args: argparse.Namespace) -> bool:
     return (args.execution == Execution.SAMPLED.value
             or (args.execution is None and args.conditions == Conditions.REALISTIC.value))
+
+
+def scenario_namespace(args: argparse.Namespace, **values) -> argparse.Namespace:
+    """Every option of :func:`add_scenario_options`, for :func:`scenario_of`.
+
+    Those ``args`` holds keep their value, ``values`` set others (or replace them), and the
+    rest are at their defaults: a command that takes some of the options
+    (``add_scenario_options(p, names)``) builds its scenario as ``simulate`` does.
+    """
+    every = argparse.ArgumentParser(add_help=False)
+    add_scenario_options(every)
+    out = every.parse_args([])
+    for key in vars(out):
+        if hasattr(args, key):
+            setattr(out, key, getattr(args, key))
+    for key, value in values.items():
+        if not hasattr(out, key):
+            raise ValueError(f"no scenario option {key}")
+        setattr(out, key, value)
+    return out
 
 
 def scenario_settings(args: argparse.Namespace) -> dict:

@@ -45,10 +45,15 @@ def compile_workers() -> int:
 
 
 def _load(scenario) -> None:
-    """Run ``scenario`` for one control period: compiles its loop, or loads it from the cache."""
+    """Run ``scenario`` for one control period: compiles its loop, or loads it from the cache.
+
+    The measurement delay is a run-time argument of the same compiled loop; it is set to 0
+    here, where a delay of more than the one period would be refused as longer than the run.
+    """
     from quadeso.simulate import simulate
 
-    simulate(scenario.with_(duration=scenario.dt * scenario.steps_per_sample, record_every=1))
+    simulate(scenario.with_(duration=scenario.dt * scenario.steps_per_sample, record_every=1,
+                            measurement_delay=0))
 
 
 def warm_loops(scenarios: Sequence, on_loop: Callable[[int], None] | None = None) -> int:
