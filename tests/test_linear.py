@@ -74,7 +74,9 @@ def test_transfer_function_object_matches_the_frequency_response():
     g = linear.transfer(design, "a", "e")
     w = np.array([0.3, 3.0, 30.0])
     mag = np.abs(np.array([complex(g(1j * x)) for x in w]))
-    np.testing.assert_allclose(mag, gain_at(design, "a", "e", w), rtol=1e-6)
+    # the transfer function's polynomial coefficients (slycot's conversion from the state
+    # space) span many decades with the ESO's gains up to omega^5: a few digits go there
+    np.testing.assert_allclose(mag, gain_at(design, "a", "e", w), rtol=1e-5)
 
 
 # -- against the nonlinear loop ----------------------------------------------------------------

@@ -62,7 +62,9 @@ def test_closed_loop_poles_are_python_controls_and_stable():
     eig = np.linalg.eigvals(d.a - d.b @ d.gain)
     assert eig.size == d.poles.size == 12
     for lam in eig:
-        assert np.min(np.abs(d.poles - lam)) < 1e-8 * np.abs(lam)
+        # x and y are the same loop: every pole is double, and a double eigenvalue moves by
+        # about the square root of the rounding (2e-7 here with slycot's Riccati solver)
+        assert np.min(np.abs(d.poles - lam)) < 1e-6 * np.abs(lam)
     assert np.max(eig.real) < -1.0
 
 

@@ -261,3 +261,35 @@ def test_a_delayed_sampled_run_loads_its_compiled_loop_from_the_command_line(cap
     code = main(["simulate", "--controller", "sf", "--execution", "sampled", "--control-rate",
                  "100", "--measurement-delay", "5", "--duration", "1", "--metrics-only"])
     assert code == 0, capsys.readouterr().err
+
+
+def test_the_se3_thrust_loop_is_a_pd_on_the_mass():
+    # f = (-k_x e_x - k_v e_v + m g e3) . R e3: at hover dT = -k_x z - k_v z', z'' = dT / m
+    sc = experiment_config("hover", "se3")
+    kx, kv, m = sc.controller.position_gain, sc.controller.velocity_gain, sc.plant.mass
+    w = np.geomspace(0.05, 50.0, 40)
+    got = thrust_loop(linearize(sc)).frequency_response(w).complex
+    np.testing.assert_allclose(got, (kv * 1j * w + kx) / (m * (1j * w) ** 2), rtol=1e-5)
+
+
+def test_the_adrc_altitude_loop_is_its_eso_and_pd_on_a_double_integrator():
+    # a_z = -(k_p y_hat + k_d y_hat' + f_hat) from the third-order ESO driven by z and by a_z
+    # through the model of the motors' lag, u_m' = (a_z - u_m) / tau; T = m (g + a_z),
+    # z'' = dT / m: cut at the thrust, L = -K(s) / s^2
+    sc = experiment_config("hover", "adrc")
+    c = sc.controller
+    wc, wo, tau = c.position_bandwidth, c.position_observer_bandwidth, c.actuator_lag
+    f = np.array([[wc**2, 2 * wc, 1.0]])
+    l_o = np.array([[3 * wo], [3 * wo**2], [wo**3]])
+    a = np.zeros((4, 4))  # [y_hat, y_hat', f_hat, u_m]
+    a[0, 1] = a[1, 2] = 1.0
+    a[:3, 0] -= l_o[:, 0]
+    a[1, 3] = 1.0
+    a[3, :3] = -f[0] / tau
+    a[3, 3] = -1.0 / tau
+    b = np.vstack([l_o, [[0.0]]])
+    k = control.ss(a, b, np.hstack([-f, [[0.0]]]), 0)
+    w = np.geomspace(0.05, 50.0, 40)
+    want = -k.frequency_response(w).complex / (1j * w) ** 2
+    got = thrust_loop(linearize(sc)).frequency_response(w).complex
+    np.testing.assert_allclose(got, want, rtol=1e-5)
