@@ -8,6 +8,7 @@ import pytest
 from scipy.optimize import brentq
 
 from quadeso.blocks.control import CONTROLLERS
+from quadeso.blocks.estimation import EsoSettings
 from quadeso.experiments import experiment_config
 from quadeso.linearize import COMMAND, UnstableLoopError, delay_line, linearize
 from quadeso.margins import frequency_grid, loop_margins, margins, one_channel
@@ -293,3 +294,31 @@ def test_the_adrc_altitude_loop_is_its_eso_and_pd_on_a_double_integrator():
     want = -k.frequency_response(w).complex / (1j * w) ** 2
     got = thrust_loop(linearize(sc)).frequency_response(w).complex
     np.testing.assert_allclose(got, want, rtol=1e-5)
+
+
+def test_the_loop_at_v_is_the_chain_of_integrators_and_the_torque_cut_is_the_same_loop():
+    from quadeso.margins import linearized_input_margins
+
+    sf = experiment_config("hover", "sf")
+    rows = {r.cut: r for r in margins(linearize(sf))}
+    assert [c for c in rows if c.startswith("v ")] == ["v x", "v y", "v z"]
+    # SF on the true states: L_v = (k3 s^3 + k2 s^2 + k1 s + k0) / s^4, 1 + L_v = (s + 3)^4
+    k0, k1, k2, k3 = PAPER_K
+    gains, pm, delay, _ = closed_form_margins([k3, k2, k1, k0], [1.0, 0, 0, 0, 0])
+    assert rows["v x"].phase_margin_deg == pytest.approx(pm, rel=1e-6)
+    assert rows["v x"].delay_margin_s == pytest.approx(delay, rel=1e-6)
+    assert rows["v x"].gain_margin_low == pytest.approx(max(gains), rel=1e-6)
+    # at hover the roll torque reaches y'''' through a static, invertible map: cutting at
+    # tau_phi (the numerical linearization) is cutting at v_y (the one-axis model)
+    for name in ("gain_margin_low", "phase_margin_deg", "delay_margin_s", "disk_margin"):
+        assert getattr(rows["input tau_phi"], name) == pytest.approx(
+            getattr(rows["v y"], name), rel=1e-4), name
+    # an observer in the loop: the margins at v shrink with estimated states, and come back
+    # with the observer's bandwidth (loop transfer recovery: the chain has no zeros)
+    est = linearized_input_margins(experiment_config("hover", "sf", feedback="estimated"))[0]
+    fast = linearized_input_margins(experiment_config(
+        "hover", "sf", feedback="estimated", eso=EsoSettings(omega_q=300.0)))[0]
+    assert est.phase_margin_deg < fast.phase_margin_deg < rows["v x"].phase_margin_deg
+    assert fast.phase_margin_deg == pytest.approx(rows["v x"].phase_margin_deg, rel=0.01)
+    assert est.delay_margin_s < fast.delay_margin_s
+    assert linearized_input_margins(experiment_config("hover", "pid")) == []

@@ -19,7 +19,8 @@ loop transfer L in the negative-feedback convention (the closed loop is stable w
 Cuts: at the plant input each channel (thrust, tau_phi, tau_theta, tau_psi) alone with the
 others closed, and all four at once; at the measurement each controlled output's measured
 state (x, y, z, psi) alone, and the four at once (the measurements of velocities, angles and
-rates closed).  For a cut of several channels
+rates closed); for feedback linearization, each translational axis at its linearized input
+v (:func:`linearized_input_margins`).  For a cut of several channels
 at once, gain and phase margins are those of the disk (a simultaneous, independent change in
 every channel) and the delay margin is that of one delay common to every channel (from the
 eigenvalues of L(jw)).
@@ -269,6 +270,36 @@ def one_channel(loop: control.StateSpace, i: int) -> control.StateSpace:
     return channels(loop, [i])
 
 
+def linearized_input_margins(scenario) -> list[Margins]:
+    """The cut at each translational axis's linearized input v, for feedback linearization.
+
+    With exact feedback linearization each of x, y, z is the chain y^(4) = v + d, and the loop
+    cut at v (the ESO, where there is one, reading the controller's own v) is the one-axis
+    model of :mod:`quadeso.linear`: L_v = -G_dv / (1 + G_dv) from its transfer d -> v.  Rows
+    ``"v x"``, ``"v y"``, ``"v z"``; none for another controller or for the LDO.
+    """
+    import control
+
+    from quadeso.blocks.control.dfl import Feedback, FeedbackLinearization
+    from quadeso.blocks.estimation import EsoSettings
+    from quadeso.linear import AxisDesign, axis_system
+
+    ctrl, est = scenario.controller, scenario.estimator
+    if not isinstance(ctrl, FeedbackLinearization):
+        return []
+    if est is not None and not isinstance(est, EsoSettings):
+        return []
+    out = []
+    for j, axis in enumerate(("x", "y", "z")):
+        design = AxisDesign(k=ctrl.gains.k[j][:4], omega=None if est is None else est.omega_q,
+                            order=5 if est is None else est.order_q,
+                            estimated=ctrl.feedback is Feedback.ESTIMATED,
+                            compensate=ctrl.compensate and est is not None)
+        g_dv = axis_system(design)["v", "d"]
+        out.append(loop_margins(control.feedback(-g_dv, 1, sign=1), f"v {axis}"))
+    return out
+
+
 def margins(model: LoopModel) -> list[Margins]:
     """The margins of every cut of ``model``'s loop (see the module), input cuts first.
 
@@ -291,6 +322,7 @@ def margins(model: LoopModel) -> list[Margins]:
     for name, j in zip(CONTROLLED, measured, strict=True):
         out.append(loop_margins(one_channel(at_output, j), f"output {name}"))
     out.append(loop_margins(channels(at_output, measured), "output all"))
+    out.extend(linearized_input_margins(model.scenario))
     return out
 
 
