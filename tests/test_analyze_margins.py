@@ -38,6 +38,12 @@ from quadeso.scenario_file import embedded_scenario
 
 CUTS = ["input thrust", "input tau_phi", "input tau_theta", "input tau_psi", "input all",
         "output x", "output y", "output z", "output psi", "output all"]
+V_CUTS = ["v x", "v y", "v z"]  # the feedback linearizations' cuts at the linearized input
+
+
+def cuts(controller: str) -> list[str]:
+    """The cuts ``quadeso analyze --controller`` prints for ``controller``."""
+    return CUTS + (V_CUTS if controller.startswith("sf") else [])
 
 SAMPLED_PID = ["--controller", "pid", "--execution", "sampled", "--control-rate", "200",
                "--measurement-delay", "1"]
@@ -102,8 +108,8 @@ def test_the_table_and_the_json_are_the_margins_of_the_scenario(args, controller
     lines = printed.strip().splitlines()
     assert line in lines[0] and "closed loop stable" in lines[0]
     head = next(i for i, text in enumerate(lines) if text.startswith("cut "))
-    table = lines[head:head + 1 + len(CUTS)]
-    assert [row.split("  ")[0].strip() for row in table[1:]] == CUTS
+    table = lines[head:head + 1 + len(cuts(controller))]
+    assert [row.split("  ")[0].strip() for row in table[1:]] == cuts(controller)
     assert len({len(row) for row in table}) == 1  # fixed width, numbers right-aligned
     for name in ("GM [dB]", "GM low", "PM [deg]", "DM [ms]", "alpha", "disk GM",
                  "disk PM [deg]", "Ms", "Mt"):
@@ -143,7 +149,7 @@ def test_out_writes_the_table_the_data_and_the_figures(sf_folder):
     assert table.count("\n| input ") == 5 and table.count("\n| output ") == 5
     rows = list(csv.DictReader(line for line in (folder / "margins.csv").read_text()
                                .splitlines() if not line.startswith("#")))
-    assert [r["cut"] for r in rows] == CUTS
+    assert [r["cut"] for r in rows] == cuts("sf")
     assert float(rows[0]["gain_margin"]) == pytest.approx(data["rows"][0]["gain_margin"])
     assert rows[3]["gain_margin"] == "inf"
     assert embedded_scenario(folder / "margins.csv") == experiment_config("hover", "sf")
@@ -287,7 +293,7 @@ def test_options_of_the_other_analysis_are_refused_in_one_line(args, needle, sce
 def test_a_scenario_file_is_analysed_as_its_controller(scenario_file, capsys):
     assert main(["analyze", "--scenario", str(scenario_file), "--json"]) == 0
     data = last_json(capsys.readouterr().out)
-    assert data["label"] == "SF" and len(data["rows"]) == len(CUTS)
+    assert data["label"] == "SF" and len(data["rows"]) == len(cuts("sf"))
 
 
 def test_an_unstable_loop_ends_with_one_line_and_exit_2(tmp_path):

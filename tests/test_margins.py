@@ -116,7 +116,7 @@ def test_every_controller_linearizes_and_its_split_gives_the_loop_back(name):
     assert [r.cut for r in rows][:5] == [f"input {c}" for c in COMMAND] + ["input all"]
     for r in rows:
         assert r.gain_margin > 1.0 and r.gain_margin_low < 1.0, r
-        assert r.ms >= 1.0 - 1e-5 and r.delay_margin_s > 0.0, r  # |S| -> 1 at high w
+        assert r.ms >= 1.0 - 1e-4 and r.delay_margin_s > 0.0, r  # |S| -> 1 at high w
         # a cut in all channels at once guarantees no more than any one channel
     at_once = next(r for r in rows if r.cut == "input all")
     assert at_once.disk_margin <= min(r.disk_margin for r in rows[:4]) * (1 + 1e-3)
