@@ -5,11 +5,14 @@
   sampled loop (:func:`quadeso.linearize.linearize`) with d more samples of delay is unstable;
   :func:`nonlinear_delay_limit` the smallest at which the simulated loop is, found by
   bisection.  The continuous counterpart is the delay margin of the cut "input all".
-* **Gain.** A controller that keeps a model of the vehicle (its ``model``) while the vehicle's
-  mass and inertias are divided by k sees a loop gain k at every plant input: thrust and
-  torques produce k times the accelerations it expects.  :func:`linear_gain_limits` are the
-  smallest and largest k the linearized loop with a gain k on every input survives;
-  :func:`nonlinear_gain_limits` those of the simulated loop, by bisection on the vehicle.
+* **Gain.** :func:`linear_gain_limits` are the smallest and largest gain k on every plant
+  input that the linearized loop survives: a gain on the perturbations about a fixed trim.
+  :func:`nonlinear_gain_limits` are those of the simulated loop when the vehicle's mass and
+  inertias are divided by k while the controller keeps its model (its ``model``): thrust and
+  torques then give k times the accelerations the controller expects, but the trim moves with
+  k too (the hover thrust command changes, and a feedback linearization divides by its own
+  thrust state), so the two limits differ, and say different things: the first how much loop
+  gain the design tolerates, the second how wrong the model of the vehicle may be.
 
 A simulated loop counts as unstable when it fails (flips, diverges) or when its error grows:
 flown from a small offset ``offset`` [m] from its set point for ``duration`` seconds, the
@@ -21,10 +24,10 @@ that test, which the bisection reports.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from quadeso.errors import ConfigError
 from quadeso.linearize import COMMAND, LoopModel, delay_line, still_hover
 from quadeso.scenario import Execution, Scenario
 
@@ -33,30 +36,6 @@ DURATION = 20.0
 
 OFFSET = 0.01
 """Offset of the set point from the initial position on each of x, y, z [m]."""
-
-
-@dataclass(frozen=True)
-class Limit:
-    """Where a loop stops being stable, linear and simulated.
-
-    Attributes
-    ----------
-    quantity : str
-        ``"delay [samples]"``, ``"gain (upper)"`` or ``"gain (lower)"``.
-    linear : float
-        The linearized loop's limit.
-    nonlinear : float
-        The simulated loop's limit.
-    """
-
-    quantity: str
-    linear: float
-    nonlinear: float
-
-    @property
-    def relative_difference(self) -> float:
-        """|nonlinear - linear| / linear."""
-        return abs(self.nonlinear - self.linear) / abs(self.linear)
 
 
 def _closed_stable(loop, dt: float | None) -> bool:
@@ -71,7 +50,7 @@ def _closed_stable(loop, dt: float | None) -> bool:
 def linear_delay_limit(model: LoopModel, most: int = 2000) -> int:
     """Smallest number of added samples of delay at which the sampled loop is unstable."""
     if model.dt is None:
-        raise ValueError("a delay in samples needs a sampled model (execution = sampled)")
+        raise ConfigError("a delay in samples needs a sampled model (execution = sampled)")
 
     def stable(d: int) -> bool:
         line = delay_line(model.process.noutputs, d, model.dt)
@@ -143,17 +122,17 @@ def nonlinear_delay_limit(scenario: Scenario, lo: int, hi: int, duration: float 
                           offset: float = OFFSET) -> int:
     """Smallest measurement delay in [lo, hi] samples at which the simulated loop fails.
 
-    ``lo`` must be stable and ``hi`` not (ValueError otherwise), as a bisection needs.
+    ``lo`` must be stable and ``hi`` not (ConfigError otherwise), as a bisection needs.
     """
     if scenario.execution is not Execution.SAMPLED:
-        raise ValueError("a delay in samples needs sampled execution")
+        raise ConfigError("a delay in samples needs sampled execution")
     base = perturbed_hover(scenario, duration, offset)
 
     def bad(d: int) -> bool:
         return grows(base.with_(measurement_delay=scenario.measurement_delay + d))
 
     if bad(lo) or not bad(hi):
-        raise ValueError(f"the bisection needs a stable delay {lo} and an unstable {hi}")
+        raise ConfigError(f"the bisection needs a stable delay {lo} and an unstable {hi}")
     while hi - lo > 1:
         mid = (lo + hi) // 2
         lo, hi = (lo, mid) if bad(mid) else (mid, hi)
@@ -166,7 +145,7 @@ def nonlinear_gain_limits(scenario: Scenario, lowest: float, highest: float,
     """(smallest, largest) gain k the simulated loop survives.
 
     The vehicle's mass and inertias are divided by k against the controller's model (see the
-    module); ``lowest`` and ``highest`` must fail (ValueError otherwise).
+    module); ``lowest`` and ``highest`` must fail (ConfigError otherwise).
     """
     from dataclasses import replace
 
@@ -179,9 +158,9 @@ def nonlinear_gain_limits(scenario: Scenario, lowest: float, highest: float,
             mass=1.0 / k, ixx=1.0 / k, iyy=1.0 / k, izz=1.0 / k)))
 
     if stable(lowest) or stable(highest):
-        raise ValueError(f"the bisection needs failing gains {lowest} and {highest}")
+        raise ConfigError(f"the bisection needs failing gains {lowest} and {highest}")
     return (_edge(stable, 1.0, lowest, tol, 0.0), _edge(stable, 1.0, highest, tol, math.inf))
 
 
-__all__ = ["DURATION", "OFFSET", "Limit", "grows", "linear_delay_limit", "linear_gain_limits",
+__all__ = ["DURATION", "OFFSET", "grows", "linear_delay_limit", "linear_gain_limits",
            "nonlinear_delay_limit", "nonlinear_gain_limits", "perturbed_hover"]
