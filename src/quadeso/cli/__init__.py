@@ -7,7 +7,9 @@ controller holds up on random vehicles: ``quadeso uncertainty``), compare every
 reading of the paper's open choices (``quadeso interpretations``), the controllers under ideal
 and realistic conditions (``quadeso conditions``, ``quadeso compare``), analyse the linear loop
 and choose the ESO's bandwidth, or measure the stability margins of any controller's loop
-(``quadeso analyze``), gather results in one HTML page
+(``quadeso analyze``), estimate the external force on a real flight from its PX4 log
+(``quadeso replay``), identify the vehicle's thrust scale, motor lag and drag from a flight
+(``quadeso identify``), gather results in one HTML page
 (``quadeso report``) or time quadeso against scipy and python-control (``quadeso bench``).
 ``quadeso COMMAND --help`` lists each command's options and their defaults.
 """
@@ -24,7 +26,8 @@ from quadeso.cli.common import EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, EXIT_USAGE, P
 from quadeso.errors import QuadesoError
 
 COMMANDS = ("reproduce", "simulate", "run", "study", "summarize", "uncertainty",
-            "interpretations", "conditions", "compare", "tune", "report", "analyze", "bench")
+            "interpretations", "conditions", "compare", "tune", "report", "analyze", "replay",
+            "identify", "bench")
 """Every command, in the order of ``quadeso --help``; ``quadeso.cli.NAME`` implements it with
 ``HELP``, ``add(parser)`` and ``run(args) -> exit code``."""
 
