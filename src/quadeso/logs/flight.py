@@ -18,6 +18,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadeso.errors import ConfigError
+from quadeso.params import PAPER_QUADROTOR
+
+GRAVITY: float = PAPER_QUADROTOR.gravity
+"""Gravity a flight is replayed and identified with by default [m/s^2] (the paper plant's)."""
+
+
+def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
+    """The runs of consecutive True in ``valid``: (start, stop) index pairs, stop exclusive."""
+    v = np.concatenate([[False], np.asarray(valid, bool), [False]])
+    edges = np.flatnonzero(v[1:] != v[:-1])
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 class LogError(ConfigError):
@@ -114,4 +125,4 @@ class FlightLog:
                        valid=self.valid[keep])
 
 
-__all__ = ["FlightLog", "LogError"]
+__all__ = ["GRAVITY", "FlightLog", "LogError", "valid_runs"]

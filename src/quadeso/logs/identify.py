@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from quadeso.logs.flight import FlightLog, LogError
+from quadeso.logs.flight import GRAVITY, FlightLog, LogError, valid_runs
 
 DERIVATIVE_WINDOW = 0.2
 """Default window of the Savitzky-Golay derivative of the logged velocity [s].
@@ -92,8 +92,6 @@ TAU_MAX = 1.0
 TAU_GRID = (0.0, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2, 0.35, 0.6, 1.0)
 """Motor lags [s] tried for the starting point of the fit."""
 
-GRAVITY = 9.81
-"""Default gravity [m/s^2] (that of :class:`quadeso.params.QuadrotorParams`)."""
 
 AXES = ("x", "y", "z")
 
@@ -426,13 +424,6 @@ def _pct(rel: float) -> str:
 
 # ---------------------------------------------------------------------------------------------
 # Signals
-
-
-def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
-    """The runs of consecutive valid samples: (start, stop) index pairs, stop exclusive."""
-    v = np.concatenate([[False], np.asarray(valid, bool), [False]])
-    edges = np.flatnonzero(v[1:] != v[:-1])
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def window_samples(window: float, rate: float) -> int:

@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from quadeso.errors import ConfigError
-from quadeso.logs.flight import FlightLog, LogError
+from quadeso.logs.flight import GRAVITY, FlightLog, LogError, valid_runs
 
 AXES = ("x", "y", "z")
 ESTIMATORS = ("eso", "ldo")
@@ -60,8 +60,6 @@ about 1 rad/s."""
 SETTLE_BANDWIDTHS = 10.0
 """Default settling time of the statistics, in units of 1 / omega (a triple pole at -omega has
 forgotten its initial error to 0.3 % after 10 / omega)."""
-GRAVITY = 9.81
-"""Default gravity [m/s^2], the paper plant's."""
 HOVER_PHASE = "hover"
 INNOVATION_UNITS = {"eso": "m", "ldo": "m/s"}
 
@@ -194,13 +192,6 @@ class ReplayResult:
                                        self.innovations])
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(start, stop) index pairs of the runs of True in ``mask`` (stop exclusive)."""
-    edges = np.diff(np.r_[0, mask.astype(np.int8), 0])
-    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(),
-                    strict=True))
-
-
 def _thrust_axis(attitude: np.ndarray) -> np.ndarray:
     """Body z axis in the earth frame, R e3, of ZYX Euler angles (phi, theta, psi), (n, 3)."""
     from scipy.spatial.transform import Rotation
@@ -240,7 +231,7 @@ def hover_thrust_estimate(log: FlightLog, b3: np.ndarray, gravity: float = GRAVI
     if window.sum() < 2:
         raise LogError(f"{log.source}: too few valid points to estimate the hover thrust")
     dv = span = 0.0
-    for a, b in _runs(window):
+    for a, b in valid_runs(window):
         dv += log.velocity[b - 1, 2] - log.velocity[a, 2]
         span += log.t[b - 1] - log.t[a]
     accel = dv / span if span > 0 else 0.0
@@ -380,7 +371,7 @@ def replay(log: FlightLog, estimator: str = "eso", omega: float = DEFAULT_OMEGA,
     settle = SETTLE_BANDWIDTHS / omega if settle is None else float(settle)
     if not (math.isfinite(settle) and settle >= 0):
         raise ConfigError(f"settle must be a non-negative number of seconds, got {settle!r}")
-    runs = _runs(log.valid)
+    runs = valid_runs(log.valid)
     if not runs:
         raise LogError(f"{log.source or 'the flight log'} has no valid points")
     b3 = np.full((len(log.t), 3), np.nan)
