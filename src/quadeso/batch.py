@@ -374,13 +374,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
         progress, "progress (None, True, False or a callable (done, total))")
     n = len(batch)
     starts = range(0, n, chunk)
-    status = np.full(n, st.NOT_RUN, dtype=np.int64)
-    steps = np.zeros(n, dtype=np.int64)
-    q_final = np.zeros((n, metrics_block.N_STATE))
-    max_err = np.zeros((n, 5))  # largest |e| per axis, then the largest tilt
-    saturated = np.full(n, np.nan)
-    dt = np.zeros(n)
-    labels = np.full(n, batch.base.label, dtype=object)
+    ends = _Ends.empty(n, batch.base.label)
     interrupted = False
     # Every scenario is built and packed before any runs.  The packed chunks are kept when
     # they fit in a share of the memory budget; else they are packed again as each chunk runs.
@@ -399,7 +393,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
     except KeyboardInterrupt:
         checking.close()
         raise Interrupted(f"batch interrupted while checking its {n} scenarios; none ran",
-                          _result(status, steps, q_final, max_err, saturated, dt, labels)) from None
+                          _result(ends)) from None
     finally:
         checking.close()
     bar = ProgressBar(n, "batch", "scenario", option)
@@ -410,10 +404,9 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
             done_before = s
             for g in groups:
                 idx = np.asarray(g.index)
-                dt[idx] = g.dt
-                labels[idx] = g.label
-                interrupted = _run_group(g, idx, status, steps, q_final, max_err,
-                                         saturated, bar, done_before)
+                ends.dt[idx] = g.dt
+                ends.labels[idx] = g.label
+                interrupted = _run_group(g, idx, ends, bar, done_before)
                 done_before += len(idx)
                 if interrupted:
                     break
@@ -427,35 +420,56 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
         interrupted = True
     finally:
         bar.close()
-    result = _result(status, steps, q_final, max_err, saturated, dt, labels)
+    result = _result(ends)
     if interrupted:
         raise Interrupted(f"batch interrupted after {result.completed} of {n} scenarios",
                           result)
     return result
 
 
-def _result(status: np.ndarray, steps: np.ndarray, q_final: np.ndarray, max_err: np.ndarray,
-            saturated: np.ndarray, dt: np.ndarray, labels: np.ndarray) -> BatchResult:
+@dataclass
+class _Ends:
+    """What each scenario of a running batch ended with, filled as they finish."""
+
+    status: np.ndarray      # status code (int64)
+    steps: np.ndarray       # steps done (int64)
+    q_final: np.ndarray     # final metrics states (N, metrics N_STATE)
+    max_err: np.ndarray     # largest |R - y| per axis on the grid (N, 4)
+    max_tilt: np.ndarray    # largest tilt on the grid [rad]
+    saturated: np.ndarray   # largest time at a rotor limit [s], NaN without rotors
+    dt: np.ndarray          # RK4 step [s]
+    labels: np.ndarray      # controller labels
+
+    @classmethod
+    def empty(cls, n: int, label: str) -> _Ends:
+        return cls(status=np.full(n, st.NOT_RUN, dtype=np.int64),
+                   steps=np.zeros(n, dtype=np.int64),
+                   q_final=np.zeros((n, metrics_block.N_STATE)), max_err=np.zeros((n, 4)),
+                   max_tilt=np.zeros(n), saturated=np.full(n, np.nan), dt=np.zeros(n),
+                   labels=np.full(n, label, dtype=object))
+
+
+def _result(ends: _Ends) -> BatchResult:
+    status, steps, dt = ends.status, ends.steps, ends.dt
     # A scenario the stop request met before its first step did not run.
     status[(status == st.INTERRUPTED) & (steps == 0)] = st.NOT_RUN
     t_stop = steps * dt
     names = np.array(["not-run" if s == st.NOT_RUN else status_of(s).value for s in status],
                      dtype=object)
-    q = metric_values(q_final)
+    q = metric_values(ends.q_final)
     with np.errstate(invalid="ignore", divide="ignore"):
         rms = np.sqrt(q["ise"] / t_stop[:, None])
         thrust_rms = np.sqrt(q["thrust_ise"] / t_stop)
     done = int(np.count_nonzero((status != st.NOT_RUN) & (status != st.INTERRUPTED)))
     return BatchResult(status=names, t_stop=t_stop, iae=q["iae"].copy(), ise=q["ise"].copy(),
                        itae=q["itae"].copy(), effort=q["effort"].copy(),
-                       max_abs=max_err[:, :4].copy(), rms=rms, dt=dt, completed=done,
-                       label=labels, saturated_s=saturated, max_tilt=max_err[:, 4].copy(),
-                       thrust_rms=thrust_rms)
+                       max_abs=ends.max_err.copy(), rms=rms, dt=dt.copy(), completed=done,
+                       label=ends.labels.copy(), saturated_s=ends.saturated.copy(),
+                       max_tilt=ends.max_tilt.copy(), thrust_rms=thrust_rms)
 
 
-def _run_group(g: _Group, idx: np.ndarray, status: np.ndarray, steps: np.ndarray,
-               q_final: np.ndarray, max_err: np.ndarray, saturated: np.ndarray,
-               bar: ProgressBar, done_before: int) -> bool:
+def _run_group(g: _Group, idx: np.ndarray, ends: _Ends, bar: ProgressBar,
+               done_before: int) -> bool:
     """Run the scenarios of one group on all cores; True when Ctrl-C stopped them.
 
     Worker threads take scenarios one at a time and run each with the compiled ``integrate``
@@ -477,12 +491,12 @@ def _run_group(g: _Group, idx: np.ndarray, status: np.ndarray, steps: np.ndarray
             *(p[i:i + 1] for p in params), z0[i], s0[i], float(dt[i]), n, int(n_sub[i]),
             int(delay[i]), 0, *no_record, ctl, i)
         j = idx[i]
-        status[j], steps[j] = code, done
-        q_final[j, :nq] = zf[oq:oq + nq]
-        max_err[j, :4] = err
-        max_err[j, 4] = tilt
+        ends.status[j], ends.steps[j] = code, done
+        ends.q_final[j, :nq] = zf[oq:oq + nq]
+        ends.max_err[j] = err
+        ends.max_tilt[j] = tilt
         if sat:
-            saturated[j] = max(zf[c] for c in sat)
+            ends.saturated[j] = max(zf[c] for c in sat)
 
     if not getattr(kernel.integrate, "signatures", True):
         # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.
