@@ -209,11 +209,12 @@ def _process(sc: Scenario, kernel, packed, z: np.ndarray,
     """(A_p, B_p): Jacobians of plant and actuation at ``z`` with the command ``cmd0`` held."""
     n_pa = kernel.NP + kernel.NA
     x0 = z[:n_pa].copy()
+    held = _held(sc, kernel, packed)
 
     def f(x: np.ndarray, cmd: np.ndarray) -> np.ndarray:
         zz = z.copy()
         zz[:n_pa] = x
-        return _held(sc, kernel, packed, zz, cmd)
+        return held(zz, cmd)
 
     return (_jacobian(lambda x: f(x, cmd0), x0, np.arange(n_pa)),
             _jacobian(lambda c: f(x0, c), cmd0, np.arange(4)))
@@ -317,7 +318,7 @@ def _sampled(sc: Scenario, kernel, packed, z: np.ndarray, s: np.ndarray) -> Loop
     rest = sample(x0)
     cmd0 = rest[n_s:]
     a_p, b_p = _process(sc, kernel, packed, z, cmd0)
-    moving = _held(sc, kernel, packed, z, cmd0)
+    moving = _held(sc, kernel, packed)(z, cmd0)
     residual = float(max(np.max(np.abs(rest[:n_s] - s)) / h if n_s else 0.0,
                          np.max(np.abs(moving))))
     if not residual < TRIM_TOLERANCE:
@@ -347,13 +348,21 @@ def _shift(a: np.ndarray) -> np.ndarray:
     return a - np.eye(a.shape[0])
 
 
-def _held(sc: Scenario, kernel, packed, z: np.ndarray, cmd: np.ndarray) -> np.ndarray:
-    """d/dt of plant and actuation at ``z`` with the command ``cmd`` held."""
+def _held(sc: Scenario, kernel, packed):
+    """``f(z, cmd)``: d/dt of plant and actuation at ``z`` with the command ``cmd`` held.
+
+    The parameters and the scratch record are made once, for every call.
+    """
     args = packed.args()
     buf = kernel.scratch(*args[1:])
     out = np.zeros(kernel.NP + kernel.NA)
-    kernel.held_derivative(sc.duration, z, cmd, args[0], args[1], args[3], args[4], buf, out)
-    return out
+
+    def f(z: np.ndarray, cmd: np.ndarray) -> np.ndarray:
+        kernel.held_derivative(sc.duration, z, cmd, args[0], args[1], args[3], args[4], buf,
+                               out)
+        return out.copy()
+
+    return f
 
 
 def delay_line(n: int, d: int, dt: float) -> control.StateSpace:

@@ -35,13 +35,14 @@ grid; of several, slycot's structured singular value through it.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quadeso.linearize import COMMAND, LoopModel, UnstableLoopError
+from quadeso.linearize import COMMAND, LoopModel, UnstableLoopError, still_hover
 
 if TYPE_CHECKING:
     import control
@@ -300,6 +301,30 @@ def linearized_input_margins(scenario) -> list[Margins]:
     return out
 
 
+def input_disk_margin(scenario) -> float:
+    """The disk margin of ``scenario``'s loop at hover cut at the plant input, all at once.
+
+    0 when the loop is unstable at hover or has no trim.  Remembered per still hover
+    (:func:`quadeso.linearize.still_hover`), so the cases of a tuning that share conditions
+    (hover and circle) linearize each candidate once.
+    """
+    return _input_disk_margin(still_hover(scenario))
+
+
+@functools.lru_cache(maxsize=1024)
+def _input_disk_margin(still) -> float:
+    from quadeso.errors import QuadesoError
+    from quadeso.linearize import linearize
+
+    try:
+        model = linearize(still)
+    except QuadesoError:
+        return 0.0
+    if not model.stable():
+        return 0.0
+    return loop_margins(model.loop_at_input(), "input all").disk_margin
+
+
 def margins(model: LoopModel) -> list[Margins]:
     """The margins of every cut of ``model``'s loop (see the module), input cuts first.
 
@@ -332,6 +357,8 @@ __all__ = [
     "Margins",
     "channels",
     "frequency_grid",
+    "input_disk_margin",
+    "linearized_input_margins",
     "loop_margins",
     "margins",
     "one_channel",

@@ -117,16 +117,9 @@ class Objective:
         """The margin constraint's cost of ``scenario``'s controller (0 when it is off)."""
         if not self.min_disk_margin:
             return 0.0
-        from quadeso.errors import QuadesoError
-        from quadeso.linearize import linearize
-        from quadeso.margins import loop_margins
+        from quadeso.margins import input_disk_margin
 
-        try:
-            model = linearize(scenario)
-            alpha = (loop_margins(model.loop_at_input(), "input all").disk_margin
-                     if model.stable() else 0.0)
-        except QuadesoError:
-            alpha = 0.0
+        alpha = input_disk_margin(scenario)
         return self.margin_weight * max(0.0, self.min_disk_margin - alpha)
 
     def spec(self) -> dict[str, Any]:
