@@ -183,3 +183,21 @@ def finish_run(command: str, result, code: int, elapsed: float, as_json: bool) -
         print(f"quadeso {command}: {result.message}", file=sys.stderr)
         return code
     return 0 if result.ok else EXIT_SIMULATION_FAILED
+
+
+def read_flight(command: str, path, rate: float | None):
+    """The flight log at ``path`` (quadeso.logs.store.load_flight), its warnings on stderr.
+
+    A reader's repairs (timestamps that went backwards) are printed as
+    ``quadeso COMMAND: warning: ...``, one line each.
+    """
+    import warnings
+
+    from quadeso.logs.store import load_flight
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        log = load_flight(path, rate=rate)
+    for w in caught:
+        print(f"quadeso {command}: warning: {w.message}", file=sys.stderr)
+    return log

@@ -5,10 +5,16 @@ from __future__ import annotations
 import argparse
 import sys
 import textwrap
-import warnings
 from pathlib import Path
 
-from quadeso.cli.common import add_out, compute, figures_installed, number, prepare_out
+from quadeso.cli.common import (
+    add_out,
+    compute,
+    figures_installed,
+    number,
+    prepare_out,
+    read_flight,
+)
 
 HELP = ("identify the vehicle from a flight log: thrust per unit mass (or mass), motor lag and "
         "linear drag, with standard errors and a validation; write a scenario of it")
@@ -61,7 +67,6 @@ def run(args: argparse.Namespace) -> int:
     """Print the parameters and the validation table; write the scenario, data and figure."""
     from quadeso.export import write_json
     from quadeso.logs.identify import identification_figure, identify
-    from quadeso.logs.store import load_flight
     from quadeso.scenario_file import load_scenario, write_scenario
 
     base = load_scenario(args.base) if args.base is not None else None
@@ -73,11 +78,7 @@ def run(args: argparse.Namespace) -> int:
     out = prepare_out(args.out, [SCENARIO, DATA] + ([FIGURE] if figures else []))
 
     def work():
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            log = load_flight(args.log, rate=args.rate)
-        for w in caught:
-            print(f"quadeso identify: warning: {w.message}", file=sys.stderr)
+        log = read_flight("identify", args.log, args.rate)
         return identify(log, fit=args.fit, validate=args.validate, mass=args.mass,
                         wind=args.wind, window=args.window, gravity=args.gravity,
                         max_relative_error=args.max_relative_error)

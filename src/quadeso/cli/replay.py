@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import argparse
 import sys
-import warnings
 from pathlib import Path
 
-from quadeso.cli.common import add_out, compute, figures_installed, number, prepare_out
+from quadeso.cli.common import (
+    add_out,
+    compute,
+    figures_installed,
+    number,
+    prepare_out,
+    read_flight,
+)
 
 HELP = ("estimate the external force per unit mass on x, y, z over a real flight from its "
         "PX4 log (ULog), with an ESO or LDO, and how well the model explains the data")
@@ -20,7 +26,8 @@ def add(p: argparse.ArgumentParser) -> None:
     """The command's options."""
     from quadeso.logs.replay import DEFAULT_OMEGA, ESTIMATORS, GRAVITY
 
-    p.add_argument("log", type=Path, metavar="LOG.ulg", help="PX4 flight log (ULog)")
+    p.add_argument("log", type=Path, metavar="LOG.ulg", help="PX4 flight log (ULog), or a flight "
+                   "saved by quadeso.logs.store.save_flight (.npz)")
     p.add_argument("--estimator", choices=ESTIMATORS, default="eso",
                    help="third-order ESO on the position, or the LDO on the logged velocity "
                         "(default: %(default)s)")
@@ -46,7 +53,6 @@ def run(args: argparse.Namespace) -> int:
     """Print the topics, the grid, the gaps, the thrust scale and the statistics; write files."""
     from quadeso.export import write_json
     from quadeso.logs.replay import replay, replay_figure, replay_text, write_replay_csv
-    from quadeso.logs.ulog import read_ulog
 
     figures = args.out is not None and not args.no_figures and figures_installed()
     if args.out is not None and not args.no_figures and not figures:
@@ -56,11 +62,7 @@ def run(args: argparse.Namespace) -> int:
     out = prepare_out(args.out, FILES + ([FIGURE] if figures else []))
 
     def work():
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            log = read_ulog(args.log, rate=args.rate)
-        for w in caught:
-            print(f"quadeso replay: warning: {w.message}", file=sys.stderr)
+        log = read_flight("replay", args.log, args.rate)
         return replay(log, args.estimator, omega=args.omega_q, mass=args.mass,
                       hover_thrust=args.hover_thrust, gravity=args.gravity)
 
