@@ -38,7 +38,7 @@ def block_names(scenario: Scenario) -> dict[str, str]:
         "actuation": "ideal" if scenario.rotors is None else "rotors",
         "sensing": "ideal" if scenario.sensors is None else "sensors",
         "disturbance": "sines" if scenario.wind is None else "sines-wind",
-        "reference": "sines",
+        "reference": scenario.reference.BLOCK,
     }
 
 

@@ -31,7 +31,7 @@ from quadeso.blocks.slots import (
 from quadeso.disturbances import Disturbance, paper_disturbance
 from quadeso.errors import ConfigError
 from quadeso.params import PAPER_QUADROTOR, QuadrotorParams
-from quadeso.references import Reference, hover_reference
+from quadeso.references import Reference, TableReference, hover_reference
 from quadeso.sensors import Sensors
 from quadeso.turbulence import check_discretizable
 from quadeso.validation import (
@@ -41,6 +41,7 @@ from quadeso.validation import (
     check_nonnegative,
     check_positive,
     decimal_float,
+    show,
 )
 from quadeso.wind import Wind
 
@@ -189,8 +190,10 @@ class Scenario:
         (:class:`quadeso.blocks.estimation_ldo.LdoSettings`), or None for no estimator.
     plant : QuadrotorParams
         True physical parameters of the plant block.
-    reference, disturbance, initial
-        Reference block, disturbance block, initial condition.
+    reference : Reference or TableReference
+        Reference block: sums of sines, or samples through a spline (a logged set point).
+    disturbance, initial
+        Disturbance block, initial condition.
     duration : float
         Simulated time T [s]; a whole number of steps ``dt``.
     dt : float
@@ -229,7 +232,7 @@ class Scenario:
     controller: ControllerParams = field(default_factory=FeedbackLinearization)
     estimator: EstimatorSettings | None = field(default_factory=EsoSettings)
     plant: QuadrotorParams = PAPER_QUADROTOR
-    reference: Reference = field(default_factory=hover_reference)
+    reference: Reference | TableReference = field(default_factory=hover_reference)
     disturbance: Disturbance = field(default_factory=paper_disturbance)
     initial: InitialCondition = field(default_factory=InitialCondition)
     duration: float = DEFAULT_DURATION
@@ -250,12 +253,14 @@ class Scenario:
     _context: Context | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        for name, kind in (("plant", QuadrotorParams), ("reference", Reference),
+        for name, kind in (("plant", QuadrotorParams),
+                           ("reference", Reference | TableReference),
                            ("disturbance", Disturbance), ("initial", InitialCondition),
                            ("controller", ControllerParams)):
             if not isinstance(getattr(self, name), kind):
-                raise ConfigError(f"scenario {name} must be a {kind.__name__}, got "
-                                  f"{getattr(self, name)!r}")
+                what = " or ".join(k.__name__ for k in getattr(kind, "__args__", (kind,)))
+                raise ConfigError(f"scenario {name} must be a {what}, got "
+                                  f"{show(getattr(self, name))}")
         if self.estimator is not None and not isinstance(self.estimator, EstimatorSettings):
             raise ConfigError(f"scenario estimator must be an EstimatorSettings (EsoSettings, "
                               f"LdoSettings) or None, got {self.estimator!r}")
@@ -384,6 +389,7 @@ class Scenario:
         if self.estimator is not None:
             checked(self.estimator, context)
         checked(self.controller, context)
+        checked(self.reference, context)
         for block in (*self.sources, *self.sensor_errors):
             checked(block, context)
 
@@ -403,7 +409,8 @@ class Scenario:
             still_air=self.wind is None,
             ideal_actuation=self.rotors is None, controller_label=ctrl.label,
             controller_provides_chain=ctrl.provides_chain,
-            controller_reads_estimates=ctrl.reads_estimates)
+            controller_reads_estimates=ctrl.reads_estimates,
+            reference_order=ctrl.reference_order)
 
     @property
     def ideal(self) -> bool:

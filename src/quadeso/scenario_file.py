@@ -53,6 +53,7 @@ from quadeso.blocks.control.base import ControllerParams
 from quadeso.blocks.estimation_base import EstimatorSettings
 from quadeso.blocks.slots import DisturbanceSource, SensorError
 from quadeso.errors import ConfigError
+from quadeso.references import Reference, TableReference
 from quadeso.scenario import Scenario
 from quadeso.validation import show
 
@@ -442,6 +443,8 @@ def _build(hint: Any, value: Any, key: str, src: Source) -> Any:
         return _build_estimator(value, key, src, allows_none)
     if isinstance(hint, type) and issubclass(hint, DisturbanceSource | SensorError):
         return _build_listed(hint, value, key, src)
+    if hint == Reference | TableReference:
+        return _build_reference(value, key, src)
     if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return _build_record(hint, value, key, src, allows_none=allows_none)
     if typing.get_origin(hint) is tuple:
@@ -501,6 +504,18 @@ def _build_estimator(value: Any, key: str, src: Source,
                              f"{list(kinds)}, default {default!r})"
                              f"{' or ' + repr(NONE) if allows_none else ''}, got {show(value)}")
     return _kind_record(kinds, value.get(KIND_KEY, default), value, key, src)
+
+
+REFERENCE_KINDS: dict[str, type] = {Reference.BLOCK: Reference,
+                                    TableReference.BLOCK: TableReference}
+"""Reference records a file may name by ``kind``; a table without ``kind`` is the first."""
+
+
+def _build_reference(value: Any, key: str, src: Source) -> Reference | TableReference:
+    """The reference of a table: sums of sines, or ``kind = "table"`` samples."""
+    if isinstance(value, dict) and KIND_KEY in value:
+        return _kind_record(REFERENCE_KINDS, value[KIND_KEY], value, key, src)
+    return _build_record(Reference, value, key, src, extra=(KIND_KEY,))
 
 
 def _listed_registry(cls: type) -> dict[str, str]:
@@ -787,6 +802,8 @@ def _plain(value: Any) -> Any:
             out[KIND_KEY] = _kind_of(value)
         elif isinstance(value, EstimatorSettings):
             out[KIND_KEY] = _kind_of_class(type(value))
+        elif isinstance(value, TableReference):
+            out[KIND_KEY] = value.BLOCK
         elif isinstance(value, DisturbanceSource | SensorError):
             from quadeso.blocks.registry import kind_of
 

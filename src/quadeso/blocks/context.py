@@ -57,6 +57,8 @@ class Context:
         Whether the controller writes the full state of its linearized system.
     controller_reads_estimates : bool
         Whether the controller feeds back the estimator's estimates of the outputs.
+    reference_order : int
+        Highest derivative of the reference the controller reads (0: the value only).
     """
 
     dt: float
@@ -75,6 +77,7 @@ class Context:
     controller_label: str
     controller_provides_chain: bool
     controller_reads_estimates: bool
+    reference_order: int
 
     @property
     def sampled(self) -> bool:

@@ -33,6 +33,7 @@ DISTURBANCES: dict[str, str] = {
 }
 REFERENCES: dict[str, str] = {
     "sines": "quadeso.blocks.reference",          # sums of sines with exact derivatives
+    "table": "quadeso.blocks.reference_table",    # samples through a spline (a logged path)
 }
 SOURCES: dict[str, str] = {
     "torque-step": "quadeso.blocks.source_torque_step:TorqueStep",
