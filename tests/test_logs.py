@@ -241,8 +241,9 @@ def test_fallback_topics(constant, tmp_path):
     assert "actuator_motors" in log.topics["thrust"]
     assert "sensor_combined" in log.topics["rates"]
     assert set(log.missing) == {"vehicle_thrust_setpoint", "vehicle_angular_velocity",
-                                "vehicle_status"}
-    assert log.phases == ()
+                                "vehicle_status", "trajectory_setpoint",
+                                "vehicle_local_position_setpoint"}
+    assert log.phases == () and log.setpoint is None
     reference = read_ulog(write_ulog(constant, tmp_path / "ref.ulg", rates=50))
     assert np.abs(log.thrust - reference.thrust).max() < 1e-6
     assert np.abs(log.rates - reference.rates).max() < 1e-6
@@ -393,3 +394,56 @@ def test_backwards_warning_in_cli(constant, tmp_path, capsys):
         assert main(["replay", str(path)]) == 0
     err = capsys.readouterr().err
     assert "warning" in err and "dropped 2 samples" in err
+
+
+def _set_point_flight(n: int = 1001):
+    """Arrays of a 10 s flight whose set point circles and turns through +-pi."""
+    t = np.linspace(0.0, 10.0, n)
+    zero = np.zeros((n, 3))
+    setpoint = np.column_stack([np.sin(t), np.cos(t), 2.0 + 0 * t, 0.8 * t])
+    return {"t": t, "position": setpoint[:, :3], "velocity": zero, "attitude": zero,
+            "thrust": 0.5 + 0 * t, "setpoint": setpoint}
+
+
+@pytest.mark.parametrize("topic", ["trajectory_setpoint", "vehicle_local_position_setpoint"])
+def test_set_point_is_read_in_quadeso_frames(tmp_path, topic):
+    from quadeso.logs.synthetic import DEFAULT_TOPICS
+    from quadeso.logs.ulog import OLD_SETPOINT, SETPOINT
+
+    src = _set_point_flight()
+    topics = [x for x in DEFAULT_TOPICS if x != SETPOINT] + [topic]
+    log = read_ulog(write_ulog(src, tmp_path / "f.ulg", rates={topic: 25.0}, topics=topics))
+    assert topic in log.topics["setpoint"]
+    assert (SETPOINT in log.missing) == (topic == OLD_SETPOINT)
+    sp = log.setpoint
+    truth = np.column_stack([np.interp(log.t, src["t"], src["setpoint"][:, j])
+                             for j in range(4)])
+    # linear interpolation of the 25 Hz samples: (0.04 s)^2 / 8 of the unit circle
+    np.testing.assert_allclose(sp[:, :3], truth[:, :3], atol=3e-4)
+    # the heading unwrapped through +-pi, back to quadeso's sign
+    np.testing.assert_allclose(sp[:, 3], truth[:, 3], atol=1e-5)
+
+
+def test_set_point_axes_without_values_stay_nan(tmp_path):
+    src = _set_point_flight()
+    src["setpoint"][:500, 2] = np.nan  # z under velocity control for the first 5 s
+    log = read_ulog(write_ulog(src, tmp_path / "f.ulg", rates={"trajectory_setpoint": 25.0}))
+    z = log.setpoint[:, 2]
+    assert np.isnan(z[log.t < 4.9]).all() and np.isfinite(z[log.t > 5.1]).all()
+    assert np.isfinite(log.setpoint[:, :2]).all()
+
+
+def test_no_set_point_topic_is_none_and_named_missing(constant, tmp_path):
+    log = read_ulog(write_ulog(constant, tmp_path / "f.ulg", missing=["trajectory_setpoint"]))
+    assert log.setpoint is None
+    assert {"trajectory_setpoint", "vehicle_local_position_setpoint"} <= set(log.missing)
+
+
+def test_saved_flight_keeps_its_set_point(constant, tmp_path):
+    from quadeso.logs.store import load_flight, save_flight
+
+    log = read_ulog(write_ulog(constant, tmp_path / "f.ulg"))
+    back = load_flight(save_flight(log, tmp_path / "f.npz"))
+    np.testing.assert_array_equal(back.setpoint, log.setpoint)
+    np.testing.assert_allclose(log.setpoint[:, :3], np.tile([1.0, -1.0, 2.0], (len(log.t), 1)),
+                               atol=1e-6)

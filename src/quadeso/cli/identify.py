@@ -59,6 +59,11 @@ def add(p: argparse.ArgumentParser) -> None:
     p.add_argument("--base", type=Path, default=None, metavar="FILE",
                    help="scenario file the identified vehicle flies in identified.toml "
                         "(default: the realistic PID hover, scenarios/hover_pid_realistic.toml)")
+    p.add_argument("--reference", choices=("log", "base"), default="log",
+                   help=f"what the vehicle of {SCENARIO} flies: 'log', the logged set point "
+                        f"over the validation segment, from the logged position there "
+                        f"(compare them with 'quadeso run {SCENARIO} --flight LOG'); 'base', "
+                        f"the base scenario's reference (default: %(default)s)")
     add_out(p, f"write {SCENARIO}, {DATA} and {FIGURE} here (default: print only)")
     p.add_argument("--no-figures", action="store_true", help=f"with --out, skip {FIGURE}")
 
@@ -70,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from quadeso.scenario_file import load_scenario, write_scenario
 
     base = load_scenario(args.base) if args.base is not None else None
+    log = read_flight("identify", args.log, args.rate)
     figures = args.out is not None and not args.no_figures and figures_installed()
     if args.out is not None and not args.no_figures and not figures:
         print(f"quadeso identify: {FIGURE} needs matplotlib, which is not installed: pip "
@@ -78,7 +84,6 @@ def run(args: argparse.Namespace) -> int:
     out = prepare_out(args.out, [SCENARIO, DATA] + ([FIGURE] if figures else []))
 
     def work():
-        log = read_flight("identify", args.log, args.rate)
         return identify(log, fit=args.fit, validate=args.validate, mass=args.mass,
                         wind=args.wind, window=args.window, gravity=args.gravity,
                         max_relative_error=args.max_relative_error)
@@ -88,7 +93,16 @@ def run(args: argparse.Namespace) -> int:
 
     def scenario_of():
         _, notes = ident.scenario_changes(base)
-        return ident.scenario(base), notes
+        scenario = ident.scenario(base)
+        if args.reference == "log":
+            from quadeso.logs.against import flight_scenario
+
+            scenario, more = flight_scenario(scenario, log, ident.validate.start,
+                                             min(ident.validate.stop, float(log.t[-1])))
+            notes = [*notes, f"reference: the logged set point of the validation segment "
+                             f"[{ident.validate.start:g}, {ident.validate.stop:g}) s, from "
+                             f"the logged position there", *more]
+        return scenario, notes
 
     (scenario, notes), _, _ = compute(out, scenario_of, keep_partial=False)
     print("\nscenario of the identified vehicle:\n" + "\n".join(f"  {n}" for n in notes))
@@ -100,7 +114,9 @@ def run(args: argparse.Namespace) -> int:
                     f"{ident.source or args.log} (quadeso {__version__}), flown in "
                     + (str(args.base) if args.base else "the realistic PID hover") + ".")
             comment = "\n".join(textwrap.fill(line, 94, subsequent_indent="  ") for line in
-                                 [head, *notes, f"Run it with: quadeso run {SCENARIO}"])
+                                 [head, *notes, f"Run it with: quadeso run {SCENARIO}"
+                                  + (f" --flight {args.log}" if args.reference == "log"
+                                     else "")])
             paths = [write_scenario(scenario, out / SCENARIO, comment),
                      write_json({**ident.to_dict(), "log": str(args.log),
                                  "base": str(args.base) if args.base else

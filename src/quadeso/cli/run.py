@@ -1,18 +1,24 @@
-"""``quadeso run``: one scenario file, or the scenario embedded in a result file."""
+"""``quadeso run``: one scenario file, or the scenario embedded in a result file (and a flight)."""
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from quadeso.cli.common import (
     add_json,
     add_out,
+    compute,
+    figures_installed,
     finish_run,
+    number,
     prepare_out,
+    read_flight,
     run_one,
 )
 from quadeso.cli.simulate import add_memory_budget
+from quadeso.errors import ConfigError
 from quadeso.simulate import Engine
 
 HELP = "run one scenario file"
@@ -30,6 +36,16 @@ def add(p: argparse.ArgumentParser) -> None:
                    help="integrator (default: %(default)s)")
     add_json(p)
     add_memory_budget(p)
+    p.add_argument("--flight", type=Path, default=None, metavar="LOG",
+                   help="compare the run with this flight (PX4 .ulg or a saved .npz): print "
+                        "quadeso's metrics of both against the reference and their "
+                        "deviation; with --out also write STEM_flight.json and "
+                        "STEM_flight.png (the trajectories overlaid)")
+    p.add_argument("--flight-origin", type=number("any"), default=None, metavar="S",
+                   help="log time [s] at t = 0 of the run (default: the origin of a table "
+                        "reference, as 'quadeso identify' writes it, else the log's start)")
+    p.add_argument("--flight-rate", type=number("positive"), default=None, metavar="HZ",
+                   help="for a .ulg: the rate of the grid it is resampled to")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -41,12 +57,42 @@ def run(args: argparse.Namespace) -> int:
     scenario = embedded_scenario(args.file)
     budget = args.memory_budget * 2**30
     check_run(scenario, args.engine, budget)
+    if args.flight is None and (args.flight_origin is not None or args.flight_rate is not None):
+        raise ConfigError("--flight-origin and --flight-rate are for a comparison with "
+                          "--flight LOG")
+    if args.flight is not None and not scenario.record:
+        raise ConfigError("--flight compares time series, and the scenario records none "
+                          "(record = false)")
+    log = read_flight("run", args.flight, args.flight_rate) if args.flight else None
     stem = args.file.stem
-    out = prepare_out(args.out, [f"{stem}.json"] + ([f"{stem}.csv"] if scenario.record else []))
+    figures = log is not None and args.out is not None and figures_installed()
+    names = [f"{stem}.json"] + ([f"{stem}.csv"] if scenario.record else [])
+    if log is not None:
+        names += [f"{stem}_flight.json"] + ([f"{stem}_flight.png"] if figures else [])
+    out = prepare_out(args.out, names)
     result, code, elapsed = run_one(scenario, args.engine, budget, out, args.file.name)
+    comparison = None
+    if log is not None and not code:
+        from quadeso.logs.against import compare_flight
+
+        comparison, _, _ = compute(out, lambda: compare_flight(result, log, args.flight_origin),
+                                   keep_partial=False)
+        print(comparison.format())
     if out is not None:
         paths = [write_json(result_json(result, elapsed), out / f"{stem}.json")]
         if scenario.record:
             paths.append(write_timeseries_csv(result, out / f"{stem}.csv"))
+        if comparison is not None:
+            from quadeso.logs.against import overlay_figure
+
+            paths.append(write_json({**comparison.to_dict(), "log": str(args.flight),
+                                     "scenario": args.file.name},
+                                    out / f"{stem}_flight.json"))
+            if figures:
+                paths.append(overlay_figure(comparison, out / f"{stem}_flight.png",
+                                            f"{args.file.name} against {args.flight.name}"))
         print(f"wrote {', '.join(p.name for p in paths)} to {args.out}/")
+    if log is not None and args.out is not None and not figures:
+        print("quadeso run: the overlay figure needs matplotlib, which is not installed: pip "
+              "install 'quadeso[figures]'", file=sys.stderr)
     return finish_run("run", result, code, elapsed, args.json)

@@ -72,6 +72,10 @@ class FlightLog:
         Topics the reader looked for and did not find.
     source : str
         Path of the log.
+    setpoint : ndarray (n, 4) or None
+        The position controller's set point: x, y, z [m] (earth frame) and heading psi [rad],
+        unwrapped; NaN where the log has none (an axis not under position control, or a gap);
+        None when the log has no set point topic.
     """
 
     t: np.ndarray
@@ -88,6 +92,7 @@ class FlightLog:
     topics: dict[str, str] = field(default_factory=dict)
     missing: tuple[str, ...] = ()
     source: str = ""
+    setpoint: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -100,6 +105,11 @@ class FlightLog:
         if thrust.shape != (n,):
             raise LogError(f"flight log thrust must be ({n},), got {thrust.shape}")
         object.__setattr__(self, "thrust", thrust)
+        if self.setpoint is not None:
+            sp = np.asarray(self.setpoint, dtype=float)
+            if sp.shape != (n, 4):
+                raise LogError(f"flight log setpoint must be ({n}, 4), got {sp.shape}")
+            object.__setattr__(self, "setpoint", sp)
         if self.thrust_unit not in ("normalized", "N"):
             raise LogError(f"thrust_unit must be 'normalized' or 'N', got {self.thrust_unit!r}")
         valid = np.ones(n, dtype=bool) if self.valid is None else np.asarray(self.valid, bool)
@@ -122,7 +132,8 @@ class FlightLog:
         return replace(self, t=self.t[keep], position=self.position[keep],
                        velocity=self.velocity[keep], attitude=self.attitude[keep],
                        rates=self.rates[keep], thrust=self.thrust[keep],
-                       valid=self.valid[keep])
+                       valid=self.valid[keep],
+                       setpoint=None if self.setpoint is None else self.setpoint[keep])
 
 
 __all__ = ["GRAVITY", "FlightLog", "LogError", "valid_runs"]

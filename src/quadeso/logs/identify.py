@@ -945,8 +945,10 @@ def flight_from_result(result: Any, thrust_unit: str = "normalized", *,
     ``thrust_signal``: by default ``actuation.lim_thrust`` (the collective thrust the rotors
     are driven towards, after their limits) with rotors, else ``actuation.thrust``.
     ``normalized`` divides it by ``max_thrust`` [N] (default: the rotors'
-    :attr:`~quadeso.actuators.Rotors.max_thrust`).
+    :attr:`~quadeso.actuators.Rotors.max_thrust`).  The set point is the run's reference.
     """
+    from quadeso.logs.synthetic import body_rates
+
     sig = result.signals
     sc = result.scenario
     if thrust_signal is None:
@@ -968,17 +970,14 @@ def flight_from_result(result: Any, thrust_unit: str = "normalized", *,
     if velocity_noise > 0:
         velocity += np.random.default_rng(seed).normal(0.0, velocity_noise, velocity.shape)
     attitude = sig.columns(["plant.phi", "plant.theta", "plant.psi"])
-    euler_rates = sig.columns(["plant.dphi", "plant.dtheta", "plant.dpsi"])
-    phi, theta = attitude[:, 0], attitude[:, 1]
-    dphi, dtheta, dpsi = euler_rates.T
-    rates = np.column_stack([  # omega = W(eta) eta' (both plant models hold Euler rates)
-        dphi - np.sin(theta) * dpsi,
-        np.cos(phi) * dtheta + np.sin(phi) * np.cos(theta) * dpsi,
-        -np.sin(phi) * dtheta + np.cos(phi) * np.cos(theta) * dpsi])
+    # omega = W(eta) eta' (both plant models hold Euler rates)
+    rates = body_rates(attitude, sig.columns(["plant.dphi", "plant.dtheta", "plant.dpsi"]))
     rate = 1.0 / (sc.dt * sc.record_every)
     return FlightLog(t=t, rate=rate, position=position, velocity=velocity, attitude=attitude,
                      rates=rates, thrust=thrust, thrust_unit=thrust_unit,
-                     topics={"thrust": thrust_signal}, source=source or "simulation")
+                     topics={"thrust": thrust_signal, "setpoint": "reference"},
+                     source=source or "simulation",
+                     setpoint=np.array(result.reference, dtype=float))
 
 
 def identification_figure(ident: Identification, path: str | Path) -> Path:

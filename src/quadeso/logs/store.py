@@ -20,6 +20,7 @@ FORMAT = "quadeso-flight-log-1"
 """The ``format`` entry of a saved flight log."""
 
 _ARRAYS = ("t", "position", "velocity", "attitude", "rates", "thrust", "valid")
+"""Arrays every saved flight holds; ``setpoint`` is saved when the flight has one."""
 
 __all__ = ["FORMAT", "load_flight", "save_flight"]
 
@@ -39,6 +40,8 @@ def save_flight(log: FlightLog, path: str | Path) -> Path:
             "topics": {str(k): str(v) for k, v in log.topics.items()},
             "missing": [str(m) for m in log.missing], "source": str(log.source)}
     arrays = {name: np.asarray(getattr(log, name)) for name in _ARRAYS}
+    if log.setpoint is not None:
+        arrays["setpoint"] = log.setpoint
     ensure_folder(path.parent)
 
     def write(tmp: Path) -> None:
@@ -83,6 +86,8 @@ def load_flight(path: str | Path, rate: float | None = None) -> FlightLog:
                 raise LogError(f"{path}: not a flight log of the format {FORMAT!r}"
                                + (f" (missing {', '.join(missing)})" if missing else ""))
             arrays = {name: np.array(data[name]) for name in _ARRAYS}
+            if "setpoint" in data.files:
+                arrays["setpoint"] = np.array(data["setpoint"])
     except LogError:
         raise
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as err:

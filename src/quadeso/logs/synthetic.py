@@ -33,9 +33,11 @@ from quadeso.logs.ulog import (
     ANGULAR_VELOCITY,
     ATTITUDE,
     MOTORS,
+    OLD_SETPOINT,
     PHASE_NAV_STATE,
     POSITION,
     SENSORS,
+    SETPOINT,
     STATUS,
     THRUST,
 )
@@ -53,16 +55,22 @@ FORMATS: dict[str, tuple[tuple[str, str], ...]] = {
              ("float[12]", "control")),
     SENSORS: (("uint64_t", "timestamp"), ("float[3]", "gyro_rad")),
     STATUS: (("uint64_t", "timestamp"), ("uint8_t", "nav_state"), ("uint8_t", "arming_state")),
+    SETPOINT: (("uint64_t", "timestamp"), ("float[3]", "position"), ("float[3]", "velocity"),
+               ("float", "yaw")),
+    OLD_SETPOINT: (("uint64_t", "timestamp"), ("float", "x"), ("float", "y"), ("float", "z"),
+                   ("float", "yaw")),
 }
 """The fields written of each topic: the ones quadeso reads, a subset of PX4's."""
 
-DEFAULT_TOPICS = (POSITION, ATTITUDE, ANGULAR_VELOCITY, THRUST, STATUS)
+DEFAULT_TOPICS = (POSITION, ATTITUDE, ANGULAR_VELOCITY, THRUST, STATUS, SETPOINT)
 """Topics written unless told otherwise (``actuator_motors`` and ``sensor_combined``, the
-fallbacks, on request)."""
+fallbacks, on request); ``trajectory_setpoint`` (and, on request, the older
+``vehicle_local_position_setpoint``) only for a source that has a set point."""
 
 DEFAULT_RATES: dict[str, float] = {POSITION: 50.0, ATTITUDE: 100.0, ANGULAR_VELOCITY: 100.0,
                                    THRUST: 100.0, MOTORS: 100.0, SENSORS: 200.0,
-                                   STATUS: 2.0}
+                                   STATUS: 2.0, SETPOINT: 50.0,
+                                   OLD_SETPOINT: 50.0}
 """Rate of each topic [Hz]; ``vehicle_status`` also gets a sample at each phase change."""
 
 BACKWARDS_SAMPLES = 3
@@ -110,7 +118,10 @@ def _format_text(topic: str) -> bytes:
 
 
 def _source_arrays(source: Any, hover_thrust: float) -> dict[str, np.ndarray]:
-    """t, position, velocity, attitude, rates (body FLU), thrust (normalized), quadeso frames."""
+    """t, position, velocity, attitude, rates (body FLU), thrust (normalized), quadeso frames.
+
+    Also ``setpoint`` (x, y, z, psi) when the source has one: a simulation's reference.
+    """
     from quadeso.result import SimulationResult
 
     if isinstance(source, SimulationResult):
@@ -122,13 +133,17 @@ def _source_arrays(source: Any, hover_thrust: float) -> dict[str, np.ndarray]:
         return {"t": t, "position": sig.columns(["plant.x", "plant.y", "plant.z"]),
                 "velocity": sig.columns(["plant.vx", "plant.vy", "plant.vz"]),
                 "attitude": euler, "rates": body_rates(euler, euler_rates),
-                "thrust": sig["actuation.thrust"] / weight * hover_thrust}
+                "thrust": sig["actuation.thrust"] / weight * hover_thrust,
+                "setpoint": np.asarray(source.reference, dtype=float)}
     if isinstance(source, FlightLog):
         if source.thrust_unit != "normalized":
             raise ConfigError("write_ulog writes PX4's normalized thrust; this flight log's "
                               "thrust is in N")
-        return {"t": source.t, "position": source.position, "velocity": source.velocity,
-                "attitude": source.attitude, "rates": source.rates, "thrust": source.thrust}
+        out = {"t": source.t, "position": source.position, "velocity": source.velocity,
+               "attitude": source.attitude, "rates": source.rates, "thrust": source.thrust}
+        if source.setpoint is not None:
+            out["setpoint"] = source.setpoint
+        return out
     if isinstance(source, Mapping):
         need = ("t", "position", "velocity", "attitude", "thrust")
         lacking = [k for k in need if k not in source]
@@ -142,6 +157,11 @@ def _source_arrays(source: Any, hover_thrust: float) -> dict[str, np.ndarray]:
                 raise ConfigError(f"write_ulog: {k} must be ({n}, 3), got {out[k].shape}")
         if out["thrust"].shape != (n,):
             raise ConfigError(f"write_ulog: thrust must be ({n},), got {out['thrust'].shape}")
+        if "setpoint" in source:
+            out["setpoint"] = np.asarray(source["setpoint"], dtype=float)
+            if out["setpoint"].shape != (n, 4):
+                raise ConfigError(f"write_ulog: setpoint must be ({n}, 4), got "
+                                  f"{out['setpoint'].shape}")
         if "rates" in source:
             out["rates"] = np.asarray(source["rates"], dtype=float)
         else:
@@ -193,7 +213,8 @@ def write_ulog(source: Any, path: str | Path, rates: float | Mapping[str, float]
     source : SimulationResult, FlightLog or mapping
         The flight in quadeso's frames.  A mapping holds ``t`` (n,), ``position``,
         ``velocity``, ``attitude`` (ZYX Euler angles) (n, 3), ``thrust`` (n,) normalized, and
-        optionally ``rates`` (body, FLU; else from the attitude's derivative).  A simulation's
+        optionally ``rates`` (body, FLU; else from the attitude's derivative) and
+        ``setpoint`` (n, 4: x, y, z, psi; a simulation's is its reference).  A simulation's
         body rates come from its Euler rates (:func:`body_rates`) and its thrust [N] is
         normalized so that the hover thrust m g is ``hover_thrust``.
     path : path-like
@@ -269,6 +290,8 @@ def write_ulog(source: Any, path: str | Path, rates: float | Mapping[str, float]
     n_back = BACKWARDS_SAMPLES if backwards is True else int(backwards)
 
     src = _source_arrays(source, hover_thrust)
+    if "setpoint" not in src:
+        chosen = [topic for topic in chosen if topic not in (SETPOINT, OLD_SETPOINT)]
     t_src = src["t"]
     nav = _nav_states(phases)
 
@@ -321,6 +344,17 @@ def write_ulog(source: Any, path: str | Path, rates: float | Mapping[str, float]
             thrust = at("thrust", times)
             for j in range(12):
                 rows[f"control[{j}]"] = thrust if j < 4 else np.nan
+        elif topic == SETPOINT:
+            sp = at("setpoint", times)
+            for j, sign in enumerate((1, -1, -1)):
+                rows[f"position[{j}]"] = sign * sp[:, j]
+                rows[f"velocity[{j}]"] = np.nan
+            rows["yaw"] = np.angle(np.exp(-1j * sp[:, 3]))  # PX4 wraps it to (-pi, pi]
+        elif topic == OLD_SETPOINT:
+            sp = at("setpoint", times)
+            for j, (name, sign) in enumerate((("x", 1), ("y", -1), ("z", -1))):
+                rows[name] = sign * sp[:, j]
+            rows["yaw"] = np.angle(np.exp(-1j * sp[:, 3]))
         elif topic == STATUS:
             when = np.array([time for time, _ in nav])
             state = np.array([s for _, s in nav])

@@ -14,6 +14,8 @@ thrust                     ``vehicle_thrust_setpoint`` (-xyz[2]), else          
 rates                      ``vehicle_angular_velocity`` (xyz), else             no
                            ``sensor_combined`` (gyro_rad[0..2])
 phases                     ``vehicle_status`` (nav_state)                       no
+setpoint                   ``trajectory_setpoint`` (position[0..2], yaw), else  no
+                           ``vehicle_local_position_setpoint`` (x, y, z, yaw)
 =========================  ===================================================  ==========
 
 The thrust is PX4's normalized collective thrust command (0 to 1 of the largest thrust):
@@ -86,7 +88,10 @@ MOTORS = "actuator_motors"
 ANGULAR_VELOCITY = "vehicle_angular_velocity"
 SENSORS = "sensor_combined"
 STATUS = "vehicle_status"
-TOPICS = (POSITION, ATTITUDE, THRUST, MOTORS, ANGULAR_VELOCITY, SENSORS, STATUS)
+SETPOINT = "trajectory_setpoint"
+OLD_SETPOINT = "vehicle_local_position_setpoint"
+TOPICS = (POSITION, ATTITUDE, THRUST, MOTORS, ANGULAR_VELOCITY, SENSORS, STATUS, SETPOINT,
+          OLD_SETPOINT)
 """Every topic :func:`read_ulog` may read."""
 
 _POSITION_FLAGS = ("xy_valid", "z_valid", "v_xy_valid", "v_z_valid")
@@ -379,11 +384,53 @@ def _flight_log(ulog, source: str, rate: float | None) -> FlightLog:
         topics["phases"] = f"{STATUS} (nav_state)"
     else:
         missing.append(STATUS)
+    setpoint = _setpoint(source, ulog, present, t, dropouts, topics, missing)
     return FlightLog(t=t, rate=float(rate), position=position[:, :3],
                      velocity=position[:, 3:], attitude=attitude, rates=rates, thrust=thrust,
                      thrust_unit="normalized", valid=valid,
                      gaps=_merge(gaps, float(t[0]), float(t[-1])), phases=phases,
-                     topics=topics, missing=tuple(missing), source=source)
+                     topics=topics, missing=tuple(missing), source=source,
+                     setpoint=setpoint)
+
+
+def _setpoint(source: str, ulog, present: set[str], t: np.ndarray,
+              dropouts: list[tuple[float, float]], topics: dict[str, str],
+              missing: list[str]) -> np.ndarray | None:
+    """The position set point (x, y, z NWU, psi) on the grid, or None without its topic.
+
+    PX4 writes NaN into the axes it does not control by position (velocity or manual modes);
+    those samples stay NaN, per axis.  The heading is unwrapped before it is interpolated.
+    """
+    if SETPOINT in present:
+        series = _Series(source, SETPOINT, ulog, ["position[0]", "position[1]", "position[2]",
+                                                  "yaw"])
+        ned = series.column("position[0]", "position[1]", "position[2]", "yaw")
+        topics["setpoint"] = f"{SETPOINT} (position, yaw; NED)"
+    elif OLD_SETPOINT in present:
+        missing.append(SETPOINT)
+        series = _Series(source, OLD_SETPOINT, ulog, ["x", "y", "z", "yaw"])
+        ned = series.column("x", "y", "z", "yaw")
+        topics["setpoint"] = f"{OLD_SETPOINT} (x, y, z, yaw; NED)"
+    else:
+        missing.extend((SETPOINT, OLD_SETPOINT))
+        return None
+    if len(series.t) < 2:
+        return None
+    nwu = ned * np.array([1.0, -1.0, -1.0, -1.0])
+    yaw = nwu[:, 3]
+    finite = np.isfinite(yaw)
+    yaw[finite] = np.unwrap(yaw[finite])
+    out = np.full((len(t), 4), np.nan)
+    gap = _gap_mask(series, t, dropouts, [])
+    for j in range(4):
+        ok = np.isfinite(nwu[:, j])
+        if ok.sum() >= 2:
+            out[:, j] = np.interp(t, series.t[ok], nwu[ok, j])
+            # no value between two samples of which one is NaN
+            known = np.interp(t, series.t, ok.astype(float)) == 1.0
+            out[~known, j] = np.nan
+    out[gap] = np.nan
+    return out
 
 
 def _gap_mask(series: _Series, t: np.ndarray, dropouts: list[tuple[float, float]],
