@@ -120,6 +120,31 @@ def simulate(scenario: Scenario, engine: Engine | str = Engine.COMPILED, *,
     return result
 
 
+def simulate_driven(scenario: Scenario, driver, engine_name: str, *,
+                    progress: ProgressOption = None,
+                    memory_budget: float = DEFAULT_MEMORY_BUDGET) -> SimulationResult:
+    """Simulate ``scenario`` with a Python RK4 driver of its loop in place of the compiled one.
+
+    ``driver(kernel)`` returns a function with the signature of ``kernel.integrate`` (for
+    example its ``py_func`` with a block of the loop replaced: the software-in-the-loop run
+    of :mod:`quadeso.embedded.sil`); the result says ``engine_name``.  Checks, recording,
+    progress and Ctrl-C are those of :func:`simulate`.
+    """
+    _, kernel = check_run(scenario, Engine.COMPILED, memory_budget)
+    progress = check_progress_option(progress)
+    packed = pack(scenario, kernel)
+    bar = ProgressBar(scenario.duration, f"simulate ({engine_name})", "s", progress)
+    control = new_control(1)
+    try:
+        result = _simulate_fixed_step(scenario, kernel, packed, Engine.REFERENCE, control, bar,
+                                      run=driver(kernel), engine_name=engine_name)
+    finally:
+        bar.close()
+    if result.status is Status.INTERRUPTED:
+        raise Interrupted(result.message, result)
+    return result
+
+
 class _Budget:
     """solve_ivp's right-hand-side evaluations: the most allowed (None: any) and those made."""
 
@@ -197,14 +222,17 @@ def _size(n: float) -> str:
 
 
 def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
-                         control: np.ndarray, bar: ProgressBar) -> SimulationResult:
+                         control: np.ndarray, bar: ProgressBar, run=None,
+                         engine_name: str | None = None) -> SimulationResult:
     stride = scenario.record_every if scenario.record else 0
     n_rec = recorded_rows(scenario, engine)
     rec_z = np.zeros((n_rec, kernel.NZ))
     rec_s = np.zeros((n_rec, kernel.NS))
     rec_sig = np.zeros((n_rec, kernel.N_SIG))
     args = (*packed.args(), packed.z0, packed.s0, scenario.dt)
-    if engine is Engine.COMPILED:
+    if run is not None:  # a driver of the caller's (simulate_driven)
+        tail = (control, 0, 0)
+    elif engine is Engine.COMPILED:
         run, tail = kernel.integrate, (control, 0)
     else:  # the RK4 driver as Python (with NUMBA_DISABLE_JIT=1 there is no .py_func)
         run = getattr(kernel.integrate, "py_func", kernel.integrate)
@@ -225,7 +253,7 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
     table = signal_table(layout, rec_z[:n_stored], rec_s[:n_stored], rec_sig[:n_stored])
     q = z_end[kernel.OQ:kernel.OQ + kernel.NQ]
     return SimulationResult(
-        scenario=scenario, engine=engine.value, t=t, signals=table,
+        scenario=scenario, engine=engine_name or engine.value, t=t, signals=table,
         metrics=metrics_from_quadrature(q, max_err, t_stop, max_tilt), status=status,
         t_stop=t_stop,
         message=status.message(t_stop, None if status.ok else scenario.dt))

@@ -9,7 +9,8 @@ and realistic conditions (``quadeso conditions``, ``quadeso compare``), analyse 
 and choose the ESO's bandwidth, or measure the stability margins of any controller's loop
 (``quadeso analyze``), estimate the external force on a real flight from its PX4 log
 (``quadeso replay``), identify the vehicle's thrust scale, motor lag and drag from a flight
-(``quadeso identify``), gather results in one HTML page
+(``quadeso identify``), export the sampled controller as embedded C and check it in the
+loop (``quadeso export``), gather results in one HTML page
 (``quadeso report``) or time quadeso against scipy and python-control (``quadeso bench``).
 ``quadeso COMMAND --help`` lists each command's options and their defaults.
 """
@@ -27,7 +28,7 @@ from quadeso.errors import QuadesoError
 
 COMMANDS = ("reproduce", "simulate", "run", "study", "summarize", "uncertainty",
             "interpretations", "conditions", "compare", "tune", "report", "analyze", "replay",
-            "identify", "bench")
+            "identify", "export", "bench")
 """Every command, in the order of ``quadeso --help``; ``quadeso.cli.NAME`` implements it with
 ``HELP``, ``add(parser)`` and ``run(args) -> exit code``."""
 

@@ -271,16 +271,30 @@ def sample_into(t, z, s, k, delay, h, pp, pa, ps, pd, pr, pe, pc, wa, ws, wd, wr
     att_m = hist[use, NP:NP + NT]
     oracle = hist[use, NP + NT:NP + NT + NO]
     fresh = hist[use, NP + NT + NO:NM]
-    xc = s[OC:OC + NC]
-    xe = s[OE:OE + NE]
+    return controller_step(t, k == 0, xm, att_m, oracle, fresh, bus["ref"], bus["v_dist"],
+                           s[OC:OC + NC], s[OE:OE + NE], h, pa, pe, pc, wa, we, wc, bus)
+
+
+@jit_inline
+def controller_step(t, first, xm, att_m, oracle, fresh, ref, v_dist, xc, xe, h, pa, pe, pc, wa,
+                    we, wc, bus):
+    """One control sample of controller and estimator at time t; returns the status.
+
+    From the measurement (``xm``, ``att_m``, ``oracle``, ``fresh``), the reference ``ref``
+    and the disturbance on the linearized input ``v_dist``: the estimator's output, the
+    command (``bus["cmd"]``), the actuation's limits of it, and the advance of the
+    controller's state ``xc`` and the estimator's ``xe`` over the control period ``h``
+    (``first``: the first sample, at which the estimator starts from the measurement).
+    This is the function ``quadeso export`` translates into the C ``step``.
+    """
     P.outputs(xm, bus["y"])
     if CHAIN:
         C.chain(t, xc, xm, att_m, oracle, pc, wc, bus["chain"])
-    if k == 0:
+    if first:
         E.start(xe, bus["y"], bus["chain"], pe)
     E.output(xe, bus["chain"], pe, bus["w_hat"], bus["d_hat"], bus["has"])
-    status = C.output(t, xc, xm, att_m, oracle, bus["w_hat"], bus["d_hat"], bus["has"],
-                      bus["ref"], bus["v_dist"], pc, wc, bus["cmd"], bus["v"], bus["aux"])
+    status = C.output(t, xc, xm, att_m, oracle, bus["w_hat"], bus["d_hat"], bus["has"], ref,
+                      v_dist, pc, wc, bus["cmd"], bus["v"], bus["aux"])
     if status != st.OK:
         return status
     A.limited(bus["cmd"], pa, wa, bus["u_lim"])
