@@ -12,7 +12,11 @@ Execution:
 * continuous: ``derivative`` is integrated with the plant by RK4;
 * sampled at period h: ``advance`` applies either the exact zero-order-hold discretization of
   (17) (y and v held over the sample; ``zoh``) or forward Euler (``euler``, as flight code
-  does; stable for omega h < 2).
+  does; stable for omega h < 2).  The zero-order hold is applied in innovation form,
+  x+ = (Ad + Bd_y C) x + Bd_y (y - y_hat) + Bd_v v: Bd_y grows as omega^n (3.8e7 for the
+  fifth-order ESO at 150 rad/s and 2 kHz) and multiplies the small innovation instead of the
+  position, so that a float32 export (``quadeso export --precision float32``) keeps its
+  digits; Ad + Bd_y C is formed once, in float64, when the record is packed.
 
 When an output is measured more slowly than the control rate (a 100 Hz motion-capture
 position under 500 Hz control), :class:`MultiRate` says how the observer uses it: ``hold``
@@ -263,8 +267,8 @@ PARAMS_DTYPE = np.dtype([
     ("estimates", "i8"),                            # 1: also output the estimates w_hat
     ("method", "i8"),                               # METHOD_ZOH or METHOD_EULER (sampled)
     ("h", "f8"),                                    # sample period [s] (sampled)
-    ("ad", "f8", (N_AXES, MAX_ORDER, MAX_ORDER)),   # ZOH transition matrix per axis
-    ("bd", "f8", (N_AXES, MAX_ORDER, 2)),           # ZOH input matrix per axis, inputs [y, v]
+    ("ad", "f8", (N_AXES, MAX_ORDER, MAX_ORDER)),   # ZOH Ad + Bd_y C per axis (innovation form)
+    ("bd", "f8", (N_AXES, MAX_ORDER, 2)),           # ZOH input matrix, inputs [y - y_hat, v]
     ("start_measured", "i8"),                       # 1: y_hat from the first measurement
     ("ramp_time", "f8"),                            # [s] (0: constant gains)
     ("ramp_start", "f8"),                           # bandwidth fraction at t = 0
@@ -404,6 +408,7 @@ def set_axis(rec: np.ndarray, settings: EsoSettings, j: int, omega: float,
                                                  settings.discretization)
     if rec["method"] == METHOD_ZOH:
         ad, bd = zoh_matrices(order, RELATIVE_DEGREE[j], omega, h, correct=not predict)
+        ad[:, 0] += bd[:, 0]  # innovation form (see the module)
         rec["ad"][j, :order, :order] = ad
         rec["bd"][j, :order, :] = bd
 
@@ -543,8 +548,9 @@ def advance(t: float, xe: np.ndarray, y: np.ndarray, chain: np.ndarray, v: np.nd
     for j in range(N_AXES):
         n = order[j]
         base = j * MAX_ORDER
+        innov = y[j] - xe[base]
         for i in range(n):
-            acc = bd[j, i, 0] * y[j] + bd[j, i, 1] * v[j]
+            acc = bd[j, i, 0] * innov + bd[j, i, 1] * v[j]
             for k in range(n):
                 acc += ad[j, i, k] * xe[base + k]
             nxt[i] = acc
