@@ -348,3 +348,16 @@ def test_check_export_report(tmp_path):
     assert report.passed and report.max_state_difference == 0.0
     assert report.samples == 200 and report.host_ns > 0 and math.isfinite(report.host_ns)
     assert report.precision == Precision.FLOAT64.value
+
+
+def test_simulate_runs_an_export_folder(tmp_path, capsys):
+    out = tmp_path / "pid"
+    assert main(["export", "--controller", "pid", "--conditions", "realistic", "--duration",
+                 "1", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["simulate", "--controller-code", str(out), "--duration", "0.5"]) == 0
+    text = capsys.readouterr().out
+    assert "C step (float64): completed at t = 0.5 s" in text
+    assert "largest |state difference| 0" in text
+    assert main(["simulate", "--controller-code", str(out), "--controller", "adrc"]) == 2
+    assert "--controller would change it" in capsys.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from quadeso.blocks.control import CONTROLLERS
 from quadeso.cli.common import (
@@ -41,6 +42,11 @@ def add(p: argparse.ArgumentParser) -> None:
     p.add_argument("--metrics-only", action="store_true",
                    help="record no time series: metrics in constant memory, for long runs")
     add_memory_budget(p)
+    p.add_argument("--controller-code", type=Path, default=None, metavar="DIR",
+                   help="run the scenario a 'quadeso export' folder was made of with its C "
+                        "code (built with the system compiler) as controller and estimator, "
+                        "and compare with the compiled loop; of the other options only "
+                        "--duration, --seed and --json apply")
 
 
 def add_memory_budget(p: argparse.ArgumentParser) -> None:
@@ -51,10 +57,49 @@ def add_memory_budget(p: argparse.ArgumentParser) -> None:
                         "(default: %(default)g)")
 
 
+def run_code(args: argparse.Namespace) -> int:
+    """``--controller-code DIR``: the exported scenario with the folder's C step."""
+    from quadeso.cli.common import compute, print_metrics
+    from quadeso.embedded.sil import load_export, simulate_with_code
+    from quadeso.simulate import simulate
+
+    defaults = build_defaults()
+    given = sorted(k for k, v in vars(args).items()
+                   if k in defaults and k not in ("duration", "seed", "json", "controller_code")
+                   and v != defaults[k])
+    if given:
+        raise ConfigError(f"--controller-code runs the scenario the export was made of; "
+                          f"--{given[0].replace('_', '-')} would change it (only --duration "
+                          f"and --seed apply)")
+    scenario, controller = load_export(args.controller_code)
+    changes = {k: getattr(args, k) for k in ("duration", "seed") if getattr(args, k) is not None}
+    scenario = scenario.with_(**changes) if changes else scenario
+    result, code, elapsed = compute(None, lambda: simulate_with_code(scenario, controller))
+    print_metrics(result, f"{args.controller_code} / {result.label} / C step "
+                          f"({controller.code.precision.value}): {result.message} "
+                          f"({elapsed:.3f} s)")
+    loop = simulate(scenario)
+    n = min(len(loop.t), len(result.t))
+    if n:
+        diff = abs(result.states[:n] - loop.states[:n]).max()
+        print(f"against the compiled loop ({loop.message}): largest |state difference| "
+              f"{diff:.3g}")
+    return finish_run("simulate", result, code, elapsed, args.json)
+
+
+def build_defaults() -> dict:
+    """The default value of every option of this command."""
+    p = argparse.ArgumentParser(add_help=False)
+    add(p)
+    return vars(p.parse_args([]))
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the scenario the options describe, print its metrics, write its series."""
     from quadeso.simulate import check_run
 
+    if args.controller_code is not None:
+        return run_code(args)
     extra: dict = {}
     if args.disturbance is not None:
         extra["disturbance"] = DISTURBANCE_PRESETS[args.disturbance]()
