@@ -44,9 +44,9 @@ DURATION = 3.0
 
 
 def paper(experiment: str, duration: float = DURATION, **kw):
-    """The paper's experiment, sampled at 200 Hz with the nominal feedback (no oracle)."""
+    """The paper's experiment, sampled at 200 Hz, the SF on the ESO's estimates (no oracle)."""
     return experiment_config(experiment, "sf-eso", duration=duration, execution="sampled",
-                             control_rate=200.0, feedback="nominal", **kw)
+                             control_rate=200.0, feedback="estimated", **kw)
 
 
 def realistic(controller: str, experiment: str = "hover", duration: float = DURATION, **kw):

@@ -240,6 +240,12 @@ def generate(scenario: Any, precision: Precision | str = Precision.FLOAT64) -> C
             "u_lim": "the command after the actuation's limits (diagnostic)",
             "aux": f"the controller's auxiliary signals: {_signals(C.AUX) or 'none'}"},
     }
+    for block, prefix in ((C, "quadeso_control"), (E, "quadeso_estimation"),
+                          (A, "quadeso_actuation")):
+        for dtype_name, suffix in (("PARAMS_DTYPE", "params"), ("WORK_DTYPE", "work")):
+            struct = S.name(getattr(block, dtype_name))
+            if struct == f"{prefix}_{suffix}":
+                comments.setdefault(struct, {}).update(dtype_comments(block, dtype_name))
     cname = real
     status_lines = "\n".join(f"#define QUADESO_{m.name} {m.code}  /* {m.value} */"
                              for m in st.Status if m.code >= 0)
@@ -352,6 +358,34 @@ def generate(scenario: Any, precision: Precision | str = Precision.FLOAT64) -> C
     return ControllerCode(label=scenario.label, precision=precision,
                           files={HEADER: header, SOURCE: source, PARAMS: params_c},
                           mirror=mirror, params=values, sizes=sizes, notes=notes)
+
+
+def dtype_comments(module: Any, name: str) -> dict[str, str]:
+    """Field -> the comment written beside it in the module's ``name = np.dtype([...])``.
+
+    The blocks document their records' fields (units, meaning) in those comments; the
+    export writes them beside the C struct's fields.
+    """
+    import inspect
+    import re
+
+    try:
+        lines = inspect.getsource(module).splitlines()
+    except (OSError, TypeError):
+        return {}
+    out: dict[str, str] = {}
+    inside = False
+    for line in lines:
+        if re.match(rf"^{name}\s*=\s*np\.dtype\(", line):
+            inside = True
+        if not inside:
+            continue
+        found = re.search(r"\(\s*\"(\w+)\"\s*,.*#\s*(.+)$", line)
+        if found:
+            out[found.group(1)] = found.group(2).strip().replace("*/", "* /")
+        if line.rstrip().endswith("])"):
+            break
+    return out
 
 
 def _copy_record(dst: np.ndarray, src: np.ndarray) -> None:
