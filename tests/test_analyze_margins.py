@@ -165,7 +165,7 @@ def _figures() -> bool:
 
 
 def test_without_matplotlib_the_figures_are_skipped_saying_so(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("quadeso.cli.analyze.figures_installed", lambda: False)
+    monkeypatch.setattr("quadeso.cli.common.figures_installed", lambda: False)
     assert main(["analyze", "--controller", "sf", "--out", str(tmp_path)]) == 0
     captured = capsys.readouterr()
     assert "need matplotlib" in captured.err and len(captured.err.splitlines()) == 1

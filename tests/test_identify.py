@@ -425,9 +425,9 @@ def test_cli_identified_scenario_runs_with_the_default_base(saved_flight, tmp_pa
 
 
 def test_cli_without_matplotlib_says_so(saved_flight, tmp_path, capsys, monkeypatch):
-    import quadeso.cli.identify as command
+    import quadeso.cli.common as common
 
-    monkeypatch.setattr(command, "figures_installed", lambda: False)
+    monkeypatch.setattr(common, "figures_installed", lambda: False)
     assert main(["identify", str(saved_flight), "--out", str(tmp_path / "o")]) == 0
     assert "needs matplotlib" in capsys.readouterr().err
     assert not (tmp_path / "o" / "identification.png").exists()

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -22,8 +21,8 @@ from quadeso.cli.common import (
     add_json,
     add_out,
     compute,
-    figures_installed,
     number,
+    optional_figures,
     prepare_out,
     require_figures,
     warm_core,
@@ -218,11 +217,7 @@ def run_margins(args: argparse.Namespace) -> int:
     )
 
     scenario = margins_scenario(args)
-    figures = args.out is not None and figures_installed()
-    if args.out is not None and not figures:
-        print("quadeso analyze: the figures need matplotlib, which is not installed: pip "
-              "install 'quadeso[figures]' (or matplotlib); writing the tables only",
-              file=sys.stderr)
+    figures = optional_figures("analyze", args.out is not None, "the figures need")
     names = [MARGIN_TABLE, MARGIN_JSON, MARGIN_CSV] + (list(MARGIN_FIGURES) if figures else [])
     out = prepare_out(args.out, names)
     compute(out, lambda: warm_core([still_hover(scenario)]), keep_partial=False)

@@ -82,6 +82,21 @@ def figures_installed() -> bool:
     return importlib.util.find_spec("matplotlib") is not None
 
 
+def optional_figures(command: str, wanted: bool, needs: str) -> bool:
+    """Whether to draw the figures asked for: False, saying so on stderr, without matplotlib.
+
+    ``needs`` is the subject of the one-line message, verb included (``"replay.png needs"``);
+    the command then writes its other files.
+    """
+    if not wanted:
+        return False
+    if figures_installed():
+        return True
+    print(f"quadeso {command}: {needs} matplotlib, which is not installed: pip install "
+          f"'quadeso[figures]' (or matplotlib); writing the other files only", file=sys.stderr)
+    return False
+
+
 def require_figures(what: str) -> None:
     """ConfigError before any work when figures are asked for and matplotlib is missing."""
     if not figures_installed():

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import textwrap
 from pathlib import Path
 
 from quadeso.cli.common import (
     add_out,
     compute,
-    figures_installed,
     number,
+    optional_figures,
     prepare_out,
     read_flight,
 )
@@ -76,11 +75,8 @@ def run(args: argparse.Namespace) -> int:
 
     base = load_scenario(args.base) if args.base is not None else None
     log = read_flight("identify", args.log, args.rate)
-    figures = args.out is not None and not args.no_figures and figures_installed()
-    if args.out is not None and not args.no_figures and not figures:
-        print(f"quadeso identify: {FIGURE} needs matplotlib, which is not installed: pip "
-              f"install 'quadeso[figures]' (or matplotlib); writing the others only",
-              file=sys.stderr)
+    figures = optional_figures("identify", args.out is not None and not args.no_figures,
+                               f"{FIGURE} needs")
     out = prepare_out(args.out, [SCENARIO, DATA] + ([FIGURE] if figures else []))
 
     def work():

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from quadeso.cli.common import (
     add_out,
     compute,
-    figures_installed,
     number,
+    optional_figures,
     prepare_out,
     read_flight,
 )
@@ -54,11 +53,8 @@ def run(args: argparse.Namespace) -> int:
     from quadeso.export import write_json
     from quadeso.logs.replay import replay, replay_figure, replay_text, write_replay_csv
 
-    figures = args.out is not None and not args.no_figures and figures_installed()
-    if args.out is not None and not args.no_figures and not figures:
-        print("quadeso replay: the figure needs matplotlib, which is not installed: pip "
-              "install 'quadeso[figures]' (or matplotlib); writing the tables only",
-              file=sys.stderr)
+    figures = optional_figures("replay", args.out is not None and not args.no_figures,
+                               f"{FIGURE} needs")
     out = prepare_out(args.out, FILES + ([FIGURE] if figures else []))
 
     def work():

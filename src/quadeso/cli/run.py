@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from quadeso.cli.common import (
     add_json,
     add_out,
     compute,
-    figures_installed,
     finish_run,
     number,
+    optional_figures,
     prepare_out,
     read_flight,
     run_one,
@@ -65,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
                           "(record = false)")
     log = read_flight("run", args.flight, args.flight_rate) if args.flight else None
     stem = args.file.stem
-    figures = log is not None and args.out is not None and figures_installed()
+    figures = optional_figures("run", log is not None and args.out is not None,
+                               "the overlay figure needs")
     names = [f"{stem}.json"] + ([f"{stem}.csv"] if scenario.record else [])
     if log is not None:
         names += [f"{stem}_flight.json"] + ([f"{stem}_flight.png"] if figures else [])
@@ -92,7 +92,4 @@ def run(args: argparse.Namespace) -> int:
                 paths.append(overlay_figure(comparison, out / f"{stem}_flight.png",
                                             f"{args.file.name} against {args.flight.name}"))
         print(f"wrote {', '.join(p.name for p in paths)} to {args.out}/")
-    if log is not None and args.out is not None and not figures:
-        print("quadeso run: the overlay figure needs matplotlib, which is not installed: pip "
-              "install 'quadeso[figures]'", file=sys.stderr)
     return finish_run("run", result, code, elapsed, args.json)
