@@ -88,8 +88,13 @@ def run(args: argparse.Namespace) -> int:
     print(ident.format())
 
     def scenario_of():
-        _, notes = ident.scenario_changes(base)
-        scenario = ident.scenario(base)
+        from dataclasses import replace
+
+        from quadeso.logs.identify import default_base
+
+        flown = default_base() if base is None else base
+        changes, notes = ident.scenario_changes(flown)
+        scenario = replace(flown, **changes)
         if args.reference == "log":
             from quadeso.logs.against import flight_scenario
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from quadeso.logs.flight import FlightLog, LogError
 from quadeso.result import Metrics
-from quadeso.states import AXES
+from quadeso.states import AXES, AXIS_UNITS
 
 START_SPEED = 0.2
 """Logged speed at the start [m/s] above which a note says the simulation starts at rest."""
@@ -275,13 +275,12 @@ def overlay_figure(comparison: FlightComparison, path: str | Path, title: str = 
     c = comparison
     fig = plt.figure(figsize=(11, 8), layout="constrained")
     grid = fig.add_gridspec(4, 2, width_ratios=(2, 1))
-    units = ("m", "m", "m", "rad")
     for j, axis in enumerate(AXES):
         ax = fig.add_subplot(grid[j, 0])
         ax.plot(c.t, c.reference[:, j], "k--", lw=1, label="reference (logged set point)")
         ax.plot(c.t, c.logged[:, j], color="tab:orange", lw=1.2, label="flight log")
         ax.plot(c.t, c.simulated[:, j], color="tab:blue", lw=1.2, label="quadeso")
-        ax.set_ylabel(f"{axis} [{units[j]}]")
+        ax.set_ylabel(f"{axis} [{AXIS_UNITS[j]}]")
         if j == 0:
             ax.legend(loc="best", fontsize=8)
         if j == 3:

@@ -31,6 +31,14 @@ def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
+def thrust_direction(attitude: np.ndarray) -> np.ndarray:
+    """R(eta) e3 (n, 3), the body z axis in the earth frame, of ZYX Euler angles (n, 3)."""
+    phi, theta, psi = attitude[:, 0], attitude[:, 1], attitude[:, 2]
+    cf, sf, ct, st, cp, sp = (np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta),
+                              np.cos(psi), np.sin(psi))
+    return np.column_stack([cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct])
+
+
 class LogError(ConfigError):
     """A flight log that cannot be used: unreadable, truncated, or without what is needed."""
 
@@ -136,4 +144,4 @@ class FlightLog:
                        setpoint=None if self.setpoint is None else self.setpoint[keep])
 
 
-__all__ = ["GRAVITY", "FlightLog", "LogError", "valid_runs"]
+__all__ = ["GRAVITY", "FlightLog", "LogError", "thrust_direction", "valid_runs"]

@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from quadeso.logs.flight import GRAVITY, FlightLog, LogError, valid_runs
+from quadeso.logs.flight import GRAVITY, FlightLog, LogError, thrust_direction, valid_runs
 
 DERIVATIVE_WINDOW = 0.2
 """Default window of the Savitzky-Golay derivative of the logged velocity [s].
@@ -514,14 +514,6 @@ def smooth_as_logged(acc: np.ndarray, dt: float, window: int,
     return out
 
 
-def thrust_direction(attitude: np.ndarray) -> np.ndarray:
-    """R(eta) e3 (n, 3), the body z axis in the earth frame, of ZYX Euler angles (n, 3)."""
-    phi, theta, psi = attitude[:, 0], attitude[:, 1], attitude[:, 2]
-    cf, sf, ct, st, cp, sp = (np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta),
-                              np.cos(psi), np.sin(psi))
-    return np.column_stack([cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct])
-
-
 # ---------------------------------------------------------------------------------------------
 # Segments
 
@@ -622,7 +614,6 @@ class _Problem:
     gravity: float
     window: int
     evaluations: int = 0
-    _tau_cache: dict[float, np.ndarray] = field(default_factory=dict)
     _term_cache: dict[float, np.ndarray] = field(default_factory=dict)
     smooth_velocity: np.ndarray = field(init=False)
     smooth_one: np.ndarray = field(init=False)
@@ -635,22 +626,14 @@ class _Problem:
         """``x`` (n, k) through the filter of the logged acceleration (:func:`smooth_as_logged`)."""
         return smooth_as_logged(x, self.dt, self.window, self.runs)
 
-    def thrust(self, tau: float) -> np.ndarray:
-        """The lagged command (cached per tau)."""
-        key = float(tau)
-        if key not in self._tau_cache:
-            if len(self._tau_cache) > 64:
-                self._tau_cache.clear()
-            self._tau_cache[key] = lagged(self.command, key, self.dt, self.runs)
-        return self._tau_cache[key]
-
     def thrust_term(self, tau: float) -> np.ndarray:
         """R e3 times the lagged command, smoothed (n, 3) (cached per tau)."""
         key = float(tau)
         if key not in self._term_cache:
             if len(self._term_cache) > 64:
                 self._term_cache.clear()
-            self._term_cache[key] = self.smoothed(self.direction * self.thrust(key)[:, None])
+            thrust = lagged(self.command, key, self.dt, self.runs)
+            self._term_cache[key] = self.smoothed(self.direction * thrust[:, None])
         return self._term_cache[key]
 
     def predict(self, p: np.ndarray, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
@@ -880,7 +863,7 @@ def identify(log: FlightLog, fit: tuple[float, float] | None = None,
     pred_val = problem.predict(p, rows_val)
     metrics = {"validate": _metrics(pred_val, acc[rows_val]),
                "fit": _metrics(pred_fit, acc[rows_fit])}
-    n_win = window_samples(window, log.rate)
+    n_win = problem.window
     derivative = {"method": f"Savitzky-Golay derivative of the logged velocity (scipy.signal."
                             f"savgol_filter, order {DERIVATIVE_ORDER}, window {n_win} samples "
                             f"= {n_win / log.rate:.4g} s), within valid runs only",

@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from quadeso.errors import ConfigError
-from quadeso.logs.flight import GRAVITY, FlightLog, LogError, valid_runs
+from quadeso.logs.flight import GRAVITY, FlightLog, LogError, thrust_direction, valid_runs
 
 AXES = ("x", "y", "z")
 ESTIMATORS = ("eso", "ldo")
@@ -190,13 +190,6 @@ class ReplayResult:
                  + [f"innovation_{a} [{unit}]" for a in AXES])
         return names, np.column_stack([self.t, self.valid.astype(float), self.f_hat,
                                        self.innovations])
-
-
-def _thrust_axis(attitude: np.ndarray) -> np.ndarray:
-    """Body z axis in the earth frame, R e3, of ZYX Euler angles (phi, theta, psi), (n, 3)."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_euler("ZYX", attitude[:, ::-1]).as_matrix()[:, :, 2]
 
 
 def _phase_mask(log: FlightLog, name: str) -> np.ndarray:
@@ -362,20 +355,19 @@ def replay(log: FlightLog, estimator: str = "eso", omega: float = DEFAULT_OMEGA,
     LogError
         For a log without valid points, or whose hover thrust cannot be estimated.
     """
-    from quadeso.validation import check_positive
+    from quadeso.validation import check_nonnegative, check_positive
 
     if estimator not in ESTIMATORS:
         raise ConfigError(f"unknown estimator {estimator!r}; known: {', '.join(ESTIMATORS)}")
     omega = check_positive("observer bandwidth omega", omega, unit="rad/s")
     gravity = check_positive("gravity", gravity, unit="m/s^2")
-    settle = SETTLE_BANDWIDTHS / omega if settle is None else float(settle)
-    if not (math.isfinite(settle) and settle >= 0):
-        raise ConfigError(f"settle must be a non-negative number of seconds, got {settle!r}")
+    settle = (SETTLE_BANDWIDTHS / omega if settle is None
+              else check_nonnegative("settle", settle, unit="s"))
     runs = valid_runs(log.valid)
     if not runs:
         raise LogError(f"{log.source or 'the flight log'} has no valid points")
     b3 = np.full((len(log.t), 3), np.nan)
-    b3[log.valid] = _thrust_axis(log.attitude[log.valid])
+    b3[log.valid] = thrust_direction(log.attitude[log.valid])
     if log.thrust_unit == "N":
         if hover_thrust is not None:
             raise ConfigError("hover_thrust is the normalized thrust at 1 g; this log's "

@@ -68,7 +68,7 @@ def load_flight(path: str | Path, rate: float | None = None) -> FlightLog:
     if suffix == ".ulg":
         from quadeso.logs.ulog import read_ulog
 
-        return read_ulog(path) if rate is None else read_ulog(path, rate=rate)
+        return read_ulog(path, rate=rate)
     if suffix != ".npz":
         raise LogError(f"{path}: not a flight log quadeso reads: a PX4 log (.ulg) or a flight "
                        f"saved by quadeso.logs.store.save_flight (.npz)")
