@@ -147,11 +147,9 @@ def nonlinear_gain_limits(scenario: Scenario, lowest: float, highest: float,
     The vehicle's mass and inertias are divided by k against the controller's model (see the
     module); ``lowest`` and ``highest`` must fail (ConfigError otherwise).
     """
-    from dataclasses import replace
+    from quadeso.tuning.draws import with_nominal_model
 
-    base = perturbed_hover(scenario, duration, offset)
-    if getattr(base.controller, "model", None) is None:
-        base = base.with_(controller=replace(base.controller, model=base.plant))
+    base = with_nominal_model(perturbed_hover(scenario, duration, offset))
 
     def stable(k: float) -> bool:
         return not grows(base.with_(plant=base.plant.scaled(

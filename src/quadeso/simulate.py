@@ -230,12 +230,11 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
     rec_s = np.zeros((n_rec, kernel.NS))
     rec_sig = np.zeros((n_rec, kernel.N_SIG))
     args = (*packed.args(), packed.z0, packed.s0, scenario.dt)
-    if run is not None:  # a driver of the caller's (simulate_driven)
-        tail = (control, 0, 0)
-    elif engine is Engine.COMPILED:
+    if run is None and engine is Engine.COMPILED:
         run, tail = kernel.integrate, (control, 0)
-    else:  # the RK4 driver as Python (with NUMBA_DISABLE_JIT=1 there is no .py_func)
-        run = getattr(kernel.integrate, "py_func", kernel.integrate)
+    else:  # the RK4 driver as Python: the caller's (simulate_driven), or the loop's own
+        # (with NUMBA_DISABLE_JIT=1 there is no .py_func)
+        run = run or getattr(kernel.integrate, "py_func", kernel.integrate)
         tail = (control, 0, 0)  # look at the stop request at every (slow) step
     fixed = (scenario.steps_per_sample, scenario.measurement_delay, stride)
     if engine is Engine.REFERENCE or not getattr(kernel.integrate, "signatures", True):

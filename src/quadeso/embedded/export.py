@@ -21,9 +21,8 @@ functions directly.
 
 from __future__ import annotations
 
-import math
 import textwrap
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -53,6 +52,7 @@ PARAMS = "quadeso_params.c"
 def check_exportable(scenario: Any) -> None:
     """Raise :class:`ExportError` when the scenario's control sample has no flight form."""
     from quadeso.blocks.control.dfl import Feedback, FeedbackLinearization
+    from quadeso.blocks.estimation_ldo import LdoSettings
 
     if not scenario.sampled:
         raise ExportError("export writes one control sample: the scenario must run sampled "
@@ -62,8 +62,7 @@ def check_exportable(scenario: Any) -> None:
         raise ExportError("feedback 'true' feeds back the true force and its rate (an oracle "
                           "of the simulation), which no flight computer measures; export "
                           "feedback 'nominal' or 'estimated'")
-    if scenario.estimator is not None and getattr(scenario.estimator, "MODULE", "").endswith(
-            "estimation_ldo"):
+    if isinstance(scenario.estimator, LdoSettings):
         raise ExportError("the LDO observes the true linearized state of the simulation (an "
                           "oracle), which no flight computer has; export the ESO")
 
@@ -86,8 +85,6 @@ class ControllerCode:
         0-d record of ``mirror["params"]``: the scenario's parameters.
     sizes : dict
         NC, NE, NP, NT, NO, NREF, NAUX: the sizes of the interface's arrays.
-    notes : list of str
-        What the exported code assumes.
     """
 
     label: str
@@ -96,7 +93,6 @@ class ControllerCode:
     mirror: dict[str, np.dtype]
     params: np.ndarray
     sizes: dict[str, int]
-    notes: list[str] = field(default_factory=list)
 
     def write(self, folder: str | Path) -> list[Path]:
         """Write the files into ``folder`` (created); returns their paths."""
@@ -113,6 +109,12 @@ def _at_least_one(n: int) -> int:
 
 def _signals(info) -> str:
     return ", ".join(f"{s.name} [{s.unit}]" if s.unit else s.name for s in info)
+
+
+def interface_sizes(kernel: Any) -> dict[str, int]:
+    """The sizes of the interface's arrays in the loop ``kernel``: what an export fixes."""
+    return {name: int(getattr(kernel, name))
+            for name in ("NC", "NE", "NP", "NT", "NO", "NREF", "NAUX")}
 
 
 def generate(scenario: Any, precision: Precision | str = Precision.FLOAT64) -> ControllerCode:
@@ -139,8 +141,7 @@ def generate(scenario: Any, precision: Precision | str = Precision.FLOAT64) -> C
     kernel = kernel_for(comp)
     P, A, E, C = kernel.P, kernel.A, kernel.E, kernel.C
     nc, ne = _at_least_one(kernel.NC), _at_least_one(kernel.NE)
-    sizes = {"NC": kernel.NC, "NE": kernel.NE, "NP": kernel.NP, "NT": kernel.NT,
-             "NO": kernel.NO, "NREF": kernel.NREF, "NAUX": kernel.NAUX}
+    sizes = interface_sizes(kernel)
     real = "float" if precision is Precision.FLOAT32 else "double"
     tr = Translator(real)
     S = tr.structs
@@ -206,7 +207,7 @@ def generate(scenario: Any, precision: Precision | str = Precision.FLOAT64) -> C
         ("params", params_dt), ("state", state_dt), ("measurement", meas_dt),
         ("reference", ref_dt), ("command", cmd_dt))}
     values = np.zeros((), dtype=mirror["params"])
-    _copy_record(values, rec)
+    copy_record(values, rec)
 
     state_names = ", ".join(f"{k} {s.name} [{s.unit}]" for k, s in enumerate(P.STATE))
     comments = {
@@ -246,7 +247,6 @@ def generate(scenario: Any, precision: Precision | str = Precision.FLOAT64) -> C
             struct = S.name(getattr(block, dtype_name))
             if struct == f"{prefix}_{suffix}":
                 comments.setdefault(struct, {}).update(dtype_comments(block, dtype_name))
-    cname = real
     status_lines = "\n".join(f"#define QUADESO_{m.name} {m.code}  /* {m.value} */"
                              for m in st.Status if m.code >= 0)
     guard = "QUADESO_CONTROLLER_H"
@@ -270,7 +270,7 @@ def generate(scenario: Any, precision: Precision | str = Precision.FLOAT64) -> C
         *[f" * {line}" for line in conventions.splitlines()],
         " */",
         f"#ifndef {guard}", f"#define {guard}", "", "#include <stdint.h>", "",
-        f"typedef {cname} quadeso_real;",
+        f"typedef {real} quadeso_real;",
         f'#define QUADESO_PRECISION "{precision.value}"',
         f"#define QUADESO_PERIOD {tr.real_literal(float(scenario.sample_period))}",
         status_lines, "",
@@ -354,10 +354,9 @@ def generate(scenario: Any, precision: Precision | str = Precision.FLOAT64) -> C
         f'#include "{HEADER}"', "#include <math.h>", "",
         "const quadeso_params quadeso_default_params = "
         + _initializer(values, tr) + ";", ""])
-    notes = [conventions.replace("\n", " ")]
     return ControllerCode(label=scenario.label, precision=precision,
                           files={HEADER: header, SOURCE: source, PARAMS: params_c},
-                          mirror=mirror, params=values, sizes=sizes, notes=notes)
+                          mirror=mirror, params=values, sizes=sizes)
 
 
 def dtype_comments(module: Any, name: str) -> dict[str, str]:
@@ -388,11 +387,11 @@ def dtype_comments(module: Any, name: str) -> dict[str, str]:
     return out
 
 
-def _copy_record(dst: np.ndarray, src: np.ndarray) -> None:
+def copy_record(dst: Any, src: Any) -> None:
     """Copy a record into one of another precision, field by field (same names)."""
     for name in src.dtype.names:
         if src.dtype.fields[name][0].names is not None:
-            _copy_record(dst[name], src[name])
+            copy_record(dst[name], src[name])
         else:
             dst[name] = src[name]
 
@@ -414,10 +413,6 @@ def _values(a: np.ndarray, tr: Translator) -> str:
     if a.ndim == 0:
         v = a.item()
         if a.dtype.kind == "f":
-            if a.dtype == np.float32:
-                text = repr(float(np.float32(v))) if math.isfinite(v) else tr.real_literal(v)
-                return text if not math.isfinite(v) else (
-                    text + ("" if ("." in text or "e" in text) else ".0") + "f")
             return tr.real_literal(float(v))
         return str(int(v))
     return "{" + ", ".join(_values(x, tr) for x in a) + "}"

@@ -25,7 +25,15 @@ from typing import Any
 
 import numpy as np
 
-from quadeso.embedded.export import HEADER, PARAMS, SOURCE, ControllerCode, ExportError
+from quadeso.embedded.export import (
+    HEADER,
+    PARAMS,
+    SOURCE,
+    ControllerCode,
+    ExportError,
+    copy_record,
+    interface_sizes,
+)
 
 LIBRARY_STEM = "libquadeso_controller"
 MANIFEST = "quadeso_export.json"
@@ -67,14 +75,12 @@ def compile_library(folder: str | Path, cc: str | None = None) -> Path:
     part = out.with_suffix(f".{os.getpid()}.part")
     cmd = [cc, *STRICT_FLAGS, *HOST_FLAGS, "-o", str(part), SOURCE, PARAMS, "-lm"]
     done = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
-    if done.returncode == 0:
-        os.replace(part, out)
-    else:
-        part.unlink(missing_ok=True)
     if done.returncode != 0:
+        part.unlink(missing_ok=True)
         lines = (done.stderr or done.stdout).strip().splitlines()
         raise ExportError(f"{Path(cc).name} could not build {folder}: "
                           + (lines[0] if lines else f"exit code {done.returncode}"))
+    os.replace(part, out)
     return out
 
 
@@ -170,8 +176,7 @@ def simulate_with_code(scenario: Any, controller: CController, progress: Any = N
     if not scenario.sampled:
         raise ExportError("software in the loop runs the sampled loop: give a control_rate")
     kernel = kernel_for(composition(scenario))
-    sizes = {"NC": kernel.NC, "NE": kernel.NE, "NP": kernel.NP, "NT": kernel.NT,
-             "NO": kernel.NO, "NREF": kernel.NREF, "NAUX": kernel.NAUX}
+    sizes = interface_sizes(kernel)
     if sizes != code.sizes:
         raise ExportError(f"the scenario's loop has sizes {sizes}, the exported code "
                           f"{code.sizes}: export this scenario's controller")
@@ -181,7 +186,7 @@ def simulate_with_code(scenario: Any, controller: CController, progress: Any = N
                           f"{scenario.sample_period:g} s")
     nc, ne = kernel.NC, kernel.NE
     mirror = code.mirror
-    real = np.float32 if code.precision.value == "float32" else np.float64
+    real = mirror["command"]["u"].base
 
     def driver(kernel: types.ModuleType):
         state = controller.new_state()
@@ -210,7 +215,7 @@ def simulate_with_code(scenario: Any, controller: CController, progress: Any = N
             for name in WRITTEN:
                 bus[name] = signals[name]
             # The actuation's limits of the command are the plant side's too (its work).
-            _assign(wa, c_state["actuation_work"])
+            copy_record(wa, c_state["actuation_work"])
             xc[:] = c_state["xc"][:nc]
             xe[:] = c_state["xe"][:ne]
             return status
@@ -225,15 +230,6 @@ def simulate_with_code(scenario: Any, controller: CController, progress: Any = N
                                   integrate.__defaults__)
 
     return simulate_driven(scenario, driver, "sil", progress=progress)
-
-
-def _assign(dst: Any, src: Any) -> None:
-    """Copy record ``src`` into ``dst`` field by field (the precisions may differ)."""
-    for name in src.dtype.names:
-        if src.dtype.fields[name][0].names is not None:
-            _assign(dst[name], src[name])
-        else:
-            dst[name] = src[name]
 
 
 __all__ = [

@@ -191,7 +191,7 @@ def replay_on(folder: str | Path, code: ControllerCode, inputs: list[tuple[bytes
         return None, f"{missing} is not installed"
     with tempfile.TemporaryDirectory() as tmp:
         exe = Path(tmp) / "replay"
-        err = _harness(Path(folder), cc, ("-O2", "-ffp-contract=off", "-static"), exe)
+        err = _harness(Path(folder), cc, (*spec["flags"], "-static"), exe)
         if err:
             return None, f"{spec['cc']}: {err}"
         (Path(tmp) / "in.bin").write_bytes(b"".join(a + b for a, b in inputs))
@@ -200,7 +200,7 @@ def replay_on(folder: str | Path, code: ControllerCode, inputs: list[tuple[bytes
         if done.returncode != 0:
             return None, f"qemu-arm: exit code {done.returncode}"
         raw = (Path(tmp) / "out.bin").read_bytes()
-    real = np.float32 if code.precision is Precision.FLOAT32 else np.float64
+    real = code.mirror["command"]["u"].base
     row = (code.mirror["command"].itemsize + code.mirror["state"]["xc"].itemsize
            + code.mirror["state"]["xe"].itemsize)
     n = len(raw) // row

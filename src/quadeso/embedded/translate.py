@@ -237,12 +237,10 @@ class Translator:
         self.helpers: set[str] = set()
 
     # -- entry ---------------------------------------------------------------------------------
-    def function(self, fn: Any, arg_types: list[Any], overrides: dict[str, Any] | None = None,
-                 name: str | None = None) -> Function:
+    def function(self, fn: Any, arg_types: list[Any], name: str | None = None) -> Function:
         """The C function of ``fn`` (a numba dispatcher or Python function) for ``arg_types``."""
         py = getattr(fn, "py_func", fn)
-        key = (py, tuple(_type_key(t) for t in arg_types), tuple(sorted(
-            (overrides or {}).items(), key=lambda kv: kv[0])) if overrides else ())
+        key = (py, tuple(_type_key(t) for t in arg_types))
         if key in self.functions:
             return self.functions[key]
         source = textwrap.dedent(inspect.getsource(py))
@@ -251,8 +249,6 @@ class Translator:
         if not isinstance(fdef, ast.FunctionDef):
             raise TranslationError(f"{py.__qualname__} is not a plain function")
         env = dict(py.__globals__)
-        if overrides:
-            env.update(overrides)
         module = py.__module__.rsplit(".", 1)[-1]
         c_fn = name or f"{self.prefix}{module}_{py.__name__.lstrip('_')}"
         taken = {f.name for f in self.functions.values()}
@@ -268,7 +264,7 @@ class Translator:
         return func
 
     # -- output --------------------------------------------------------------------------------
-    def signature(self, f: Function, static: bool = True) -> str:
+    def signature(self, f: Function) -> str:
         """The C declaration of ``f`` (without the semicolon)."""
         params = []
         for pname, ptype in f.params:
@@ -279,7 +275,7 @@ class Translator:
         elif isinstance(f.returns, TupleOf):
             for i, t in enumerate(f.returns.items):
                 params.append(f"{self.scalar_c(t)} *ret{i}")
-        return (f"{'static ' if static else ''}{ret} {f.name}("
+        return (f"static {ret} {f.name}("
                 f"{', '.join(params) if params else 'void'})")
 
     def param_decl(self, pname: str, ptype: Any) -> str:
@@ -698,14 +694,14 @@ class _FunctionBody:
     def const_test(self, node: ast.expr) -> bool | None:
         """The truth of a test whose value is a module constant, else None."""
         try:
-            v = self.expr(node, emit=False)
+            v = self.expr(node)
         except TranslationError:
             return None
         if v.const is not None and isinstance(v.const, bool | int | float | np.bool_):
             return bool(v.const)
         return None
 
-    def expr(self, node: ast.expr, emit: bool = True) -> Value:
+    def expr(self, node: ast.expr) -> Value:
         if isinstance(node, ast.Constant):
             return self.constant(node.value, node)
         if isinstance(node, ast.Name):
