@@ -192,17 +192,22 @@ class TableReference:
         """The samples (n, 4): x, y, z, psi."""
         return np.column_stack([self.x, self.y, self.z, self.psi])
 
+    def spline(self) -> Any:
+        """The interpolating spline of the four axes (scipy ``BSpline``, values (n, 4))."""
+        from scipy.interpolate import make_interp_spline
+
+        return make_interp_spline(np.asarray(self.time), self.values, k=self.degree)
+
     def polynomials(self) -> tuple[np.ndarray, np.ndarray]:
         """(breaks (m + 1,), coefficients (4, m, 6)): the spline piece by piece.
 
         On piece i, axis j is sum_k c[j, i, k] (t - breaks[i])^k (ascending powers, padded
         with zeros above ``degree``).
         """
-        from scipy.interpolate import PPoly, make_interp_spline
+        from scipy.interpolate import PPoly
 
-        time = np.asarray(self.time)
-        pieces = [PPoly.from_spline(make_interp_spline(time, col, k=self.degree))
-                  for col in self.values.T]
+        spline = self.spline()
+        pieces = [PPoly.from_spline((spline.t, spline.c[:, j], spline.k)) for j in range(4)]
         # from_spline repeats the end knots: keep the pieces of positive length.
         x = pieces[0].x
         keep = np.flatnonzero(np.diff(x) > 0.0)
@@ -214,10 +219,8 @@ class TableReference:
 
     def __call__(self, t: float | np.ndarray, order: int = 0) -> np.ndarray:
         """Values (or ``order``-th derivatives) of the four axes at ``t``; shape (4, ...)."""
-        from scipy.interpolate import make_interp_spline
-
         t = np.asarray(t, dtype=float)
-        spline = make_interp_spline(np.asarray(self.time), self.values, k=self.degree)
+        spline = self.spline()
         inside = (t >= self.time[0]) & (t <= self.time[-1])
         clipped = np.clip(t, self.time[0], self.time[-1])
         out = spline(clipped, nu=order) if order <= self.degree else np.zeros(

@@ -13,10 +13,10 @@ Execution:
 * sampled at period h: ``advance`` applies either the exact zero-order-hold discretization of
   (17) (y and v held over the sample; ``zoh``) or forward Euler (``euler``, as flight code
   does; stable for omega h < 2).  The zero-order hold is applied in innovation form,
-  x+ = (Ad + Bd_y C) x + Bd_y (y - y_hat) + Bd_v v: Bd_y grows as omega^n (3.8e7 for the
-  fifth-order ESO at 150 rad/s and 2 kHz) and multiplies the small innovation instead of the
-  position, so that a float32 export (``quadeso export --precision float32``) keeps its
-  digits; Ad + Bd_y C is formed once, in float64, when the record is packed.
+  x+ = (Ad + Bd_y C) x + Bd_y (y - y_hat) + Bd_v v: Bd_y grows as omega^n (3.1e7 for the
+  d_hat of the fifth-order ESO at 150 rad/s and 2 kHz) and multiplies the small innovation
+  instead of the position, so that a float32 export (``quadeso export --precision float32``)
+  keeps its digits; Ad + Bd_y C is formed once, in float64, when the record is packed.
 
 When an output is measured more slowly than the control rate (a 100 Hz motion-capture
 position under 500 Hz control), :class:`MultiRate` says how the observer uses it: ``hold``

@@ -10,6 +10,8 @@ end value with zero derivatives, as a set point that stopped changing does.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from quadeso._jit import jit_inline
@@ -26,6 +28,9 @@ MAX_ORDER = 4
 """Highest derivative written: R^(4), the feed-forward of a relative-degree-4 axis."""
 MAX_PIECES = MAX_TABLE_SAMPLES - 1
 N_COEF = MAX_TABLE_DEGREE + 1
+FALLING = np.array([[math.prod(range(c - k + 1, c + 1)) for c in range(N_COEF)]
+                    for k in range(MAX_ORDER + 1)], dtype=float)
+"""FALLING[k, c] = c! / (c - k)!, the factor of s^(c - k) in the k-th derivative of s^c."""
 
 PARAMS_DTYPE = np.dtype([
     ("breaks", "f8", (MAX_TABLE_SAMPLES,)),          # piece i is [breaks[i], breaks[i+1]) [s]
@@ -81,34 +86,27 @@ def evaluate(t: float, p, w, ref: np.ndarray) -> None:
     m = p["pieces"]
     top = p["max_order"]
     coef = p["coef"]
-    if t < breaks[0] or t >= breaks[m]:
-        i = 0 if t < breaks[0] else m - 1
-        s = 0.0 if t < breaks[0] else breaks[m] - breaks[m - 1]
-        for j in range(N_AXES):
-            value = 0.0
-            for c in range(N_COEF - 1, -1, -1):
-                value = value * s + coef[j, i, c]
-            ref[j, 0] = value
-            for k in range(1, top + 1):
-                ref[j, k] = 0.0
-        return
-    i = w["piece"]
-    while i + 1 < m and t >= breaks[i + 1]:
-        i += 1
-    while i > 0 and t < breaks[i]:
-        i -= 1
-    w["piece"] = i
-    s = t - breaks[i]
+    if t < breaks[0]:
+        i, s, orders = 0, 0.0, 0
+    elif t >= breaks[m]:
+        i, s, orders = m - 1, breaks[m] - breaks[m - 1], 0
+    else:
+        i = w["piece"]
+        while i + 1 < m and t >= breaks[i + 1]:
+            i += 1
+        while i > 0 and t < breaks[i]:
+            i -= 1
+        w["piece"] = i
+        s, orders = t - breaks[i], top
     for j in range(N_AXES):
-        for k in range(top + 1):
+        for k in range(orders + 1):
             # d^k/ds^k of sum_c a_c s^c = sum_{c >= k} a_c c!/(c-k)! s^(c-k), by Horner.
             value = 0.0
             for c in range(N_COEF - 1, k - 1, -1):
-                factor = 1.0
-                for f in range(c - k + 1, c + 1):
-                    factor *= f
-                value = value * s + factor * coef[j, i, c]
+                value = value * s + FALLING[k, c] * coef[j, i, c]
             ref[j, k] = value
+        for k in range(orders + 1, top + 1):  # held outside the samples: no derivatives
+            ref[j, k] = 0.0
 
 
 @jit_inline
