@@ -133,8 +133,7 @@ def test_roll_singularity_is_reported():
     z0 = p.z0.copy()
     z0[X.PHI] = math.pi / 2
     code, steps, *_ = kernel.integrate(*p.args(), z0, p.s0, cfg.dt, cfg.n_steps, 1, 0, 0,
-                                       np.zeros((0, kernel.NZ)), np.zeros((0, kernel.NS)),
-                                       np.zeros((0, kernel.N_SIG)), np.zeros(2, np.int64), 0)
+                                       np.zeros((0, kernel.N_REC)), np.zeros(2, np.int64), 0)
     assert code == st.SINGULAR_ROLL and steps == 0
 
 

@@ -153,14 +153,12 @@ def _run_from_attitude(sc, phi, theta):
     z0 = packed.z0.copy()
     z0[6], z0[8] = phi, theta
     n = sc.n_steps
-    rec_z = np.zeros((n + 1, kernel.NZ))
-    rec_s = np.zeros((n + 1, kernel.NS))
-    rec_sig = np.zeros((n + 1, kernel.N_SIG))
+    rec = np.zeros((n + 1, kernel.N_REC))
     code, steps, *_ = kernel.integrate(*packed.args(), z0, packed.s0, sc.dt, n, 1, 0,
-                                      1, rec_z, rec_s, rec_sig, new_control(1), 0)
+                                      1, rec, new_control(1), 0)
     assert code == 0 and steps == n
     layout = signal_layout(kernel, importlib.import_module(sc.controller.MODULE))
-    return signal_table(layout, rec_z, rec_s, rec_sig)
+    return signal_table(layout, rec)
 
 
 def test_lyapunov_function_decreases_on_the_rigid_body_from_a_tilted_start():

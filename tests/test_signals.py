@@ -110,8 +110,8 @@ def short_result():
 
 def test_an_unknown_block_is_refused_naming_the_known_ones(short_result):
     table = short_result.signals
-    assert table.blocks == ("plant", "control", "estimation", "actuation", "disturbance",
-                            "reference", "sensing")
+    assert table.blocks == ("plant", "control", "estimation", "metrics", "actuation",
+                            "disturbance", "reference", "sensing")
     names, data = table.block("plant")
     assert len(names) == 12 and data.shape == (len(short_result.t), 12)
     for bad in ("bogus", "plant.", "plant.x", ""):
@@ -119,6 +119,16 @@ def test_an_unknown_block_is_refused_naming_the_known_ones(short_result):
             table.block(bad)
         message = err.value.args[0]
         assert f"no block {bad!r}" in message and "plant, control, estimation" in message
+
+
+def test_the_metrics_columns_are_the_running_integrals_the_result_reports(short_result):
+    table, m = short_result.signals, short_result.metrics
+    for axis in ("x", "y", "z", "psi"):
+        iae = table[f"metrics.iae_{axis}"]
+        assert iae[0] == 0.0 and np.all(np.diff(iae) >= 0.0)
+        assert iae[-1] == m.iae[axis]
+        assert table[f"metrics.ise_{axis}"][-1] == m.ise[axis]
+        assert table[f"metrics.effort_{axis}"][-1] == m.effort[axis]
 
 
 def test_signals_are_looked_up_by_name_only(short_result):

@@ -480,8 +480,7 @@ def _run_group(g: _Group, idx: np.ndarray, ends: _Ends, bar: ProgressBar,
     params = tuple(params_by_kind[k] for k in BLOCK_KINDS)
     m = len(idx)
     control = new_control(m)
-    no_record = (np.zeros((0, kernel.NZ)), np.zeros((0, kernel.NS)),
-                 np.zeros((0, kernel.N_SIG)))
+    no_record = np.zeros((0, kernel.N_REC))
     oq, nq = kernel.OQ, kernel.NQ
     sat = [kernel.OA + j for j, info in enumerate(kernel.A.STATE)
            if info.name.startswith("sat_")]
@@ -489,7 +488,7 @@ def _run_group(g: _Group, idx: np.ndarray, ends: _Ends, bar: ProgressBar,
     def run_one(i: int, n: int, ctl: np.ndarray) -> None:
         code, done, _, zf, _, err, tilt = kernel.integrate(
             *(p[i:i + 1] for p in params), z0[i], s0[i], float(dt[i]), n, int(n_sub[i]),
-            int(delay[i]), 0, *no_record, ctl, i)
+            int(delay[i]), 0, no_record, ctl, i)
         j = idx[i]
         ends.status[j], ends.steps[j] = code, done
         ends.q_final[j, :nq] = zf[oq:oq + nq]

@@ -62,8 +62,7 @@ class _MetricsOnly:
         self.kernel = kernel_for(composition(scenario))
         self.packed = pack(scenario, self.kernel)
         k = self.kernel
-        self.empty = (np.zeros((0, k.NZ)), np.zeros((0, k.NS)), np.zeros((0, k.N_SIG)),
-                      np.zeros(2, np.int64))
+        self.empty = (np.zeros((0, k.N_REC)), np.zeros(2, np.int64))
 
     def __call__(self) -> float:
         """Run once; return IAE x."""

@@ -248,42 +248,44 @@ def _true_eso_state(scenario: Scenario, kernel: ModuleType,
     return eso0
 
 
-def signal_layout(kernel: ModuleType, control_module: ModuleType) -> list[tuple[str, str, str,
-                                                                               int]]:
-    """(name, unit, source, column) of every recorded column; source is "z", "s" or "sig".
+def signal_layout(kernel: ModuleType, control_module: ModuleType) -> list[tuple[str, str, int]]:
+    """(name, unit, column) of every column of a recorded row [z | s | signals], in order.
 
     Names and units come from the blocks' own metadata (their STATE, INPUT, OUTPUT, AUX), the
     columns from the loop's layout; results read this, never the kernel's offsets.
     """
-    out: list[tuple[str, str, str, int]] = []
+    out: list[tuple[str, str, int]] = []
 
-    def add(prefix: str, infos: tuple[SignalInfo, ...], source: str, start: int) -> None:
+    def add(prefix: str, infos: tuple[SignalInfo, ...], start: int) -> None:
         for i, info in enumerate(infos):
-            out.append((f"{prefix}.{info.name}", info.unit, source, start + i))
+            out.append((f"{prefix}.{info.name}", info.unit, start + i))
 
     plant = kernel.P
-    add("plant", plant.STATE, "z", 0)
-    add("actuation", kernel.A.STATE, "z", kernel.OA)
-    ctrl_source = "s" if kernel.SAMPLED else "z"
-    add("control", control_module.STATE, ctrl_source, kernel.OC)
-    add("estimation", kernel.E.STATE, ctrl_source, kernel.OE)
-    add("actuation", plant.INPUT, "sig", kernel.SIG_U)
+    add("plant", plant.STATE, 0)
+    add("actuation", kernel.A.STATE, kernel.OA)
+    ctrl = kernel.REC_S if kernel.SAMPLED else 0
+    add("control", control_module.STATE, ctrl + kernel.OC)
+    add("estimation", kernel.E.STATE, ctrl + kernel.OE)
+    add("metrics", kernel.M.STATE, kernel.OQ)
+    sig = kernel.REC_SIG
+    add("actuation", plant.INPUT, sig + kernel.SIG_U)
     add("control", tuple(SignalInfo(f"cmd_{i.name}", i.unit, f"commanded {i.description}")
-                         for i in plant.INPUT), "sig", kernel.SIG_CMD)
+                         for i in plant.INPUT), sig + kernel.SIG_CMD)
     add("control", tuple(SignalInfo(f"v_{a}", u, "per-axis command v")
                          for a, u in zip(AXES, control_module.V_UNITS, strict=True)),
-        "sig", kernel.SIG_V)
-    add("control", control_module.AUX, "sig", kernel.SIG_AUX)
+        sig + kernel.SIG_V)
+    add("control", control_module.AUX, sig + kernel.SIG_AUX)
     add("estimation", tuple(SignalInfo(f"d_hat_{a}", "", "lumped-disturbance estimate")
-                            for a in AXES), "sig", kernel.SIG_DHAT)
-    add("disturbance", kernel.D.OUTPUT, "sig", kernel.SIG_FORCE)
-    add("reference", kernel.R.OUTPUT, "sig", kernel.SIG_REF)
+                            for a in AXES), sig + kernel.SIG_DHAT)
+    add("disturbance", kernel.D.OUTPUT, sig + kernel.SIG_FORCE)
+    add("reference", kernel.R.OUTPUT, sig + kernel.SIG_REF)
     add("sensing", tuple(SignalInfo(f"y_{a}", u, "measured output, as the observer reads it")
                          for a, u in zip(AXES, ("m", "m", "m", "rad"), strict=True)),
-        "sig", kernel.SIG_Y)
+        sig + kernel.SIG_Y)
     add("actuation", tuple(SignalInfo(f"lim_{i.name}", i.unit, f"command after the limits: "
                                       f"{i.description}") for i in plant.INPUT),
-        "sig", kernel.SIG_ULIM)
+        sig + kernel.SIG_ULIM)
     add("disturbance", tuple(SignalInfo(f"wind_{a}", "m/s", f"air velocity, earth {a}")
-                             for a in "xyz"), "sig", kernel.SIG_WIND)
+                             for a in "xyz"), sig + kernel.SIG_WIND)
+    out.sort(key=lambda entry: entry[2])
     return out

@@ -172,10 +172,9 @@ def _trim(sc: Scenario, kernel, packed) -> tuple[np.ndarray, np.ndarray]:
     from quadeso.status import status_of
     from quadeso.watch import new_control
 
-    empty = (np.zeros((0, kernel.NZ)), np.zeros((0, kernel.NS)), np.zeros((0, kernel.N_SIG)))
     code, steps, _, z, s, _, _ = kernel.integrate(
         *packed.args(), packed.z0, packed.s0, sc.dt, sc.n_steps, sc.steps_per_sample,
-        sc.measurement_delay, 0, *empty, new_control(1), 0)
+        sc.measurement_delay, 0, np.zeros((0, kernel.N_REC)), new_control(1), 0)
     status = status_of(code)
     if not status.ok:
         raise TrimError(f"{sc.label}: the still hover at {sc.initial.position} m does not "

@@ -96,25 +96,18 @@ class SignalTable:
         return self.units[self._column(name)]
 
 
-Layout = list[tuple[str, str, str, int]]
-"""(name, unit, source, column) of every recorded column; source is "z", "s" or "sig".
+Layout = list[tuple[str, str, int]]
+"""(name, unit, column) of every column of a recorded row, in column order.
 
 Made by :func:`quadeso.compose.signal_layout` from the blocks' own metadata."""
 
 
-def signal_table(layout: Layout, z: np.ndarray, s: np.ndarray, sig: np.ndarray) -> SignalTable:
-    """The named table of recorded z, s and signal rows, columns as ``layout`` says."""
-    sources = {"z": z, "s": s, "sig": sig}
-    # Consecutive columns of one source are copied as one slice.
-    runs: list[list] = []
-    for _, _, source, col in layout:
-        if runs and runs[-1][0] == source and runs[-1][2] == col:
-            runs[-1][2] += 1
-        else:
-            runs.append([source, col, col + 1])
-    data = np.hstack([sources[src][:, a:b] for src, a, b in runs]) if runs else np.zeros(
-        (z.shape[0], 0))
-    return SignalTable(tuple(n for n, *_ in layout), tuple(u for _, u, *_ in layout), data)
+def signal_table(layout: Layout, rows: np.ndarray) -> SignalTable:
+    """The named table of the recorded ``rows`` (n, len(layout)): no copy is made."""
+    if [col for *_, col in layout] != list(range(rows.shape[1])):
+        raise ValueError(f"the layout names columns {[col for *_, col in layout]} of rows "
+                         f"with {rows.shape[1]} columns: every column, once, in order")
+    return SignalTable(tuple(n for n, *_ in layout), tuple(u for _, u, _ in layout), rows)
 
 
 @dataclass(frozen=True)

@@ -200,8 +200,8 @@ def recorded_rows(scenario: Scenario, engine: Engine) -> int:
 
 def check_memory(scenario: Scenario, kernel, engine: Engine, budget: float) -> None:
     """ConfigError when the recorded series of the run would not fit ``budget`` bytes."""
-    # Recorded arrays, then the signal table assembled from them (a copy), plus time.
-    row = 8 * (2 * (kernel.NZ + kernel.NS + kernel.N_SIG) + 1)
+    # The recorded rows (the signal table is a view of them), plus time.
+    row = 8 * (kernel.N_REC + 1)
     need = recorded_rows(scenario, engine) * row
     if need <= budget:
         return
@@ -226,9 +226,8 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
                          engine_name: str | None = None) -> SimulationResult:
     stride = scenario.record_every if scenario.record else 0
     n_rec = recorded_rows(scenario, engine)
-    rec_z = np.zeros((n_rec, kernel.NZ))
-    rec_s = np.zeros((n_rec, kernel.NS))
-    rec_sig = np.zeros((n_rec, kernel.N_SIG))
+    # Not zeroed: the loop writes every row it reports stored, and only those are read.
+    rec = np.empty((n_rec, kernel.N_REC))
     args = (*packed.args(), packed.z0, packed.s0, scenario.dt)
     if run is None and engine is Engine.COMPILED:
         run, tail = kernel.integrate, (control, 0)
@@ -240,16 +239,16 @@ def _simulate_fixed_step(scenario: Scenario, kernel, packed, engine: Engine,
     if engine is Engine.REFERENCE or not getattr(kernel.integrate, "signatures", True):
         # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.
         with compile_lock(kernel):
-            run(*args, 0, *fixed[:2], 0, rec_z[:0], rec_s[:0], rec_sig[:0], new_control(1),
-                *tail[1:])
+            run(*args, 0, *fixed[:2], 0, rec[:0], new_control(1), *tail[1:])
     (code, steps, n_stored, z_end, _, max_err, max_tilt), _ = run_watched(
-        lambda: run(*args, scenario.n_steps, *fixed, rec_z, rec_s, rec_sig, *tail), control,
+        lambda: run(*args, scenario.n_steps, *fixed, rec, *tail), control,
         lambda: bar.update_to(control[1] * scenario.dt))
     status = status_of(code)
     t_stop = steps * scenario.dt
     t = np.arange(n_stored) * (stride * scenario.dt)
     layout = signal_layout(kernel, importlib.import_module(scenario.controller.MODULE))
-    table = signal_table(layout, rec_z[:n_stored], rec_s[:n_stored], rec_sig[:n_stored])
+    # A run that stopped early keeps a copy of its rows, not the buffer of the whole run.
+    table = signal_table(layout, rec[:n_stored] if n_stored == n_rec else rec[:n_stored].copy())
     q = z_end[kernel.OQ:kernel.OQ + kernel.NQ]
     return SimulationResult(
         scenario=scenario, engine=engine_name or engine.value, t=t, signals=table,
@@ -359,10 +358,14 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
         first = int(np.argmax(bad))
         status, t_stop = Status.DIVERGED, float(t[first])
         z, t = z[:first], t[:first]
-    sig = np.zeros((len(t), kernel.N_SIG))
+    rows = np.zeros((len(t), kernel.N_REC))
+    rows[:, :kernel.NZ] = z
+    sig = rows[:, kernel.REC_SIG:]
     empty = np.zeros(0)
+    sig_now = np.zeros(kernel.N_SIG)
     for i in range(len(t)):
-        kernel.evaluate(float(t[i]), z[i], empty, *args, buf, sig[i])
+        kernel.evaluate(float(t[i]), z[i], empty, *args, buf, sig_now)
+        sig[i] = sig_now
     if len(t):
         ref = sig[:, kernel.SIG_REF:kernel.SIG_REF + 4]
         x = z[:, :kernel.NP]
@@ -383,8 +386,7 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
     stride = scenario.record_every
     keep_rows = slice(0, len(t), stride)
     layout = signal_layout(kernel, importlib.import_module(scenario.controller.MODULE))
-    table = signal_table(layout, z[keep_rows], np.zeros((len(t[keep_rows]), 0)),
-                         sig[keep_rows])
+    table = signal_table(layout, rows[keep_rows])
     message = status.message(t_stop)
     if status is Status.INTERRUPTED and budget.exhausted and not control[0]:
         message = budget.message(scenario, t_stop)

@@ -121,6 +121,12 @@ SIG_Y = SIG_REF + 4
 SIG_ULIM = SIG_Y + 4
 SIG_WIND = SIG_ULIM + 4
 N_SIG = SIG_WIND + 3
+REC_S = NZ
+"""Column of s in a recorded row, which is [z | s | signals]."""
+REC_SIG = NZ + NS
+"""Column of the signals in a recorded row."""
+N_REC = REC_SIG + N_SIG
+"""Columns of a recorded row."""
 
 RK4_NODES = (0.0, 0.5, 0.5, 1.0)
 SMALLEST_NORMAL = 2.2250738585072014e-308
@@ -305,23 +311,37 @@ def controller_step(t, first, xm, att_m, oracle, fresh, ref, v_dist, xc, xe, h, 
 
 
 @jit_inline
-def store_signals(bus, out):
-    """Write the recorded signals of the bus into ``out`` (N_SIG,)."""
+def store_signals(bus, out, row, col):
+    """Write the recorded signals of the bus into ``out[row, col:col + N_SIG]``.
+
+    Indexed stores into the caller's 2-d array, not into a view of its row: a view would
+    take and release a reference at every recorded step.
+    """
     for i in range(4):
-        out[SIG_U + i] = bus["u"][i]
-        out[SIG_CMD + i] = bus["cmd"][i]
-        out[SIG_V + i] = bus["v"][i]
-        out[SIG_DHAT + i] = bus["d_hat"][i]
-        out[SIG_VDIST + i] = bus["v_dist"][i]
-        out[SIG_REF + i] = bus["ref"][i, 0]
-        out[SIG_Y + i] = bus["y"][i]
-        out[SIG_ULIM + i] = bus["u_lim"][i]
+        out[row, col + SIG_U + i] = bus["u"][i]
+        out[row, col + SIG_CMD + i] = bus["cmd"][i]
+        out[row, col + SIG_V + i] = bus["v"][i]
+        out[row, col + SIG_DHAT + i] = bus["d_hat"][i]
+        out[row, col + SIG_VDIST + i] = bus["v_dist"][i]
+        out[row, col + SIG_REF + i] = bus["ref"][i, 0]
+        out[row, col + SIG_Y + i] = bus["y"][i]
+        out[row, col + SIG_ULIM + i] = bus["u_lim"][i]
     for i in range(NAUX):
-        out[SIG_AUX + i] = bus["aux"][i]
+        out[row, col + SIG_AUX + i] = bus["aux"][i]
     for i in range(3):
-        out[SIG_FORCE + i] = bus["force"][i]
-        out[SIG_TORQUE + i] = bus["torque"][i]
-        out[SIG_WIND + i] = bus["wind"][i]
+        out[row, col + SIG_FORCE + i] = bus["force"][i]
+        out[row, col + SIG_TORQUE + i] = bus["torque"][i]
+        out[row, col + SIG_WIND + i] = bus["wind"][i]
+
+
+@jit_inline
+def store_row(z, s, bus, rec, row):
+    """Write the recorded row [z | s | signals] into ``rec[row]`` (see :data:`N_REC`)."""
+    for i in range(NZ):
+        rec[row, i] = z[i]
+    for i in range(NS):
+        rec[row, REC_S + i] = s[i]
+    store_signals(bus, rec, row, REC_SIG)
 
 
 @jit_inline
@@ -346,7 +366,7 @@ def nonfinite(a):
 
 @jit
 def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, delay, stride,
-              rec_z, rec_s, rec_sig, control, slot, check_mask=CHECK_MASK):
+              rec, control, slot, check_mask=CHECK_MASK):
     """Fixed-step classical RK4 of the loop from t = 0 over ``n_steps`` steps of ``dt``.
 
     Each block's parameters come as a (1,)-array of its record (numba unboxes an array much
@@ -354,10 +374,11 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
     draws random numbers seeds its own generator from the seed in its parameters
     (:mod:`quadeso.rng`), so a scenario gives the same run in any thread and any batch.
 
-    Stores every ``stride``-th grid point into rec_z (n, NZ), rec_s (n, NS) and rec_sig
-    (n, N_SIG) when stride > 0.  Every ``check_mask + 1`` steps (a power of two) it writes the
-    steps done into ``control[1 + slot]`` and stops with status INTERRUPTED when
-    ``control[0]`` is non-zero (another thread watches both).  Returns (status, steps done,
+    Stores every ``stride``-th grid point as a row [z | s | signals] of ``rec`` (n, N_REC)
+    when stride > 0 (the rows after the last one stored are not written).  Every
+    ``check_mask + 1`` steps (a power of two) it writes the steps done into
+    ``control[1 + slot]`` and stops with status INTERRUPTED when ``control[0]`` is non-zero
+    (another thread watches both).  Returns (status, steps done,
     points stored, final z, final s, largest |R - y| per axis on the grid, largest tilt on the
     grid [rad]).
     """
@@ -424,9 +445,7 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
                         max_err[j] = e
                 max_tilt = max(max_tilt, P.tilt(bus["att"]))
                 if stride > 0 and n % stride == 0:
-                    copy_into(rec_z[n_stored], z)
-                    copy_into(rec_s[n_stored], s)
-                    store_signals(bus, rec_sig[n_stored])
+                    store_row(z, s, bus, rec, n_stored)
                     n_stored += 1
                 if last:
                     break
@@ -497,7 +516,7 @@ def evaluate_sampled(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
     if status == st.OK:
         status = plant_rhs_into(t, w["z"], pp[0], pa[0], pd[0], pr[0], w["wa"], w["wd"],
                                 w["wr"], w["bus"], w["z_next"])
-    store_signals(w["bus"], out)
+    store_signals(w["bus"], out.reshape((1, N_SIG)), 0, 0)
     return buf[0]["z_next"].copy(), status
 
 
@@ -509,7 +528,7 @@ def evaluate_continuous(t, z, s, pp, pa, ps, pd, pr, pe, pc, buf, out):
     status = rhs_into(t, w["z_stage"], pp[0], pa[0], ps[0], pd[0], pr[0], pe[0], pc[0],
                       w["wa"], w["ws"], w["wd"], w["wr"], w["we"], w["wc"], w["bus"], w["k"][0],
                       np.bool_(False))
-    store_signals(w["bus"], out)
+    store_signals(w["bus"], out.reshape((1, N_SIG)), 0, 0)
     return buf[0]["k"][0].copy(), status
 
 
@@ -550,7 +569,7 @@ def control_sample(t, z, s, h, pp, pa, ps, pd, pr, pe, pc, buf, out):
     status = sample_into(t, w["z"], w["s"], np.int64(1), np.int64(0), h, pp[0], pa[0], ps[0],
                          pd[0], pr[0], pe[0], pc[0], w["wa"], w["ws"], w["wd"], w["wr"],
                          w["we"], w["wc"], w["bus"], hist)
-    store_signals(w["bus"], out)
+    store_signals(w["bus"], out.reshape((1, N_SIG)), 0, 0)
     return buf[0]["s"].copy(), status
 
 
