@@ -472,54 +472,33 @@ def _run_group(g: _Group, idx: np.ndarray, ends: _Ends, bar: ProgressBar,
                done_before: int) -> bool:
     """Run the scenarios of one group on all cores; True when Ctrl-C stopped them.
 
-    Worker threads take scenarios one at a time and run each with the compiled ``integrate``
-    of single runs, which releases the GIL: a batch compiles nothing of its own.
+    One worker thread per core runs its share of the group (scenarios j, j + T, ...) with
+    the loop's ``integrate_many``, which runs them one after the other in compiled code
+    without the GIL: a batch compiles no loop of its own, and its threads do not wait on
+    Python between scenarios.
     """
     kernel = g.kernel
-    params_by_kind, z0, s0, dt, n_steps, n_sub, delay = g.arrays()
-    params = tuple(params_by_kind[k] for k in BLOCK_KINDS)
+    arrays = g.arrays()
     m = len(idx)
     control = new_control(m)
-    no_record = np.zeros((0, kernel.N_REC))
-    oq, nq = kernel.OQ, kernel.NQ
-    sat = [kernel.OA + j for j, info in enumerate(kernel.A.STATE)
-           if info.name.startswith("sat_")]
-
-    def run_one(i: int, n: int, ctl: np.ndarray) -> None:
-        code, done, _, zf, _, err, tilt = kernel.integrate(
-            *(p[i:i + 1] for p in params), z0[i], s0[i], float(dt[i]), n, int(n_sub[i]),
-            int(delay[i]), 0, no_record, ctl, i)
-        j = idx[i]
-        ends.status[j], ends.steps[j] = code, done
-        ends.q_final[j, :nq] = zf[oq:oq + nq]
-        ends.max_err[j] = err
-        ends.max_tilt[j] = tilt
-        if sat:
-            ends.saturated[j] = max(zf[c] for c in sat)
-
-    if not getattr(kernel.integrate, "signatures", True):
-        # Compile (or load from the cache) here, where Ctrl-C is received, with zero steps.
+    out = _Outcome.empty(m, kernel)
+    if not getattr(kernel.integrate_many, "signatures", True):
+        # Compile (or load from the cache) here, where Ctrl-C is received, running nothing.
         with compile_lock(kernel):
-            run_one(0, 0, new_control(m))
-    following = iter(range(m))
-    lock = threading.Lock()
+            _run_share(g, m, 1, new_control(0), arrays, out)
+    n_threads = min(m, BATCH_THREADS)
     errors: list[BaseException] = []
 
-    def worker() -> None:
+    def share(first: int) -> None:
         try:
-            while not control[0]:
-                with lock:
-                    i = next(following, None)
-                if i is None:
-                    return
-                run_one(i, int(n_steps[i]), control)
+            _run_share(g, first, n_threads, control, arrays, out)
         except BaseException as err:  # stop the others, and raise it in the caller
             control[0] = 1
             errors.append(err)
 
     def work() -> None:
-        threads = [threading.Thread(target=worker, name=f"quadeso-batch-{j}", daemon=True)
-                   for j in range(min(m, BATCH_THREADS))]
+        threads = [threading.Thread(target=share, args=(j,), name=f"quadeso-batch-{j}",
+                                    daemon=True) for j in range(n_threads)]
         for t in threads:
             t.start()
         for t in threads:
@@ -527,9 +506,45 @@ def _run_group(g: _Group, idx: np.ndarray, ends: _Ends, bar: ProgressBar,
         if errors:
             raise errors[0]
 
-    total_steps = np.maximum(n_steps, 1).astype(float)
+    total_steps = np.maximum(arrays[4], 1).astype(float)
     _, interrupted = run_watched(
         work, control,
         lambda: bar.update_to(done_before + float(np.sum(control[1:] / total_steps))))
     bar.update_to(done_before + m)
+    ran = out.status != st.NOT_RUN
+    j, oq, nq = idx[ran], kernel.OQ, kernel.NQ
+    ends.status[j], ends.steps[j] = out.status[ran], out.steps[ran]
+    ends.q_final[j, :nq] = out.z_end[ran, oq:oq + nq]
+    ends.max_err[j] = out.max_err[ran]
+    ends.max_tilt[j] = out.max_tilt[ran]
+    sat = [kernel.OA + k for k, info in enumerate(kernel.A.STATE)
+           if info.name.startswith("sat_")]
+    if sat and len(j):
+        ends.saturated[j] = out.z_end[ran][:, sat].max(axis=1)
     return interrupted
+
+
+@dataclass
+class _Outcome:
+    """What the scenarios of one group ended with, in the group's order."""
+
+    status: np.ndarray
+    steps: np.ndarray
+    z_end: np.ndarray
+    max_err: np.ndarray
+    max_tilt: np.ndarray
+
+    @classmethod
+    def empty(cls, m: int, kernel: Any) -> _Outcome:
+        return cls(status=np.full(m, st.NOT_RUN, dtype=np.int64),
+                   steps=np.zeros(m, dtype=np.int64), z_end=np.zeros((m, kernel.NZ)),
+                   max_err=np.zeros((m, 4)), max_tilt=np.zeros(m))
+
+
+def _run_share(g: _Group, first: int, step: int, control: np.ndarray, arrays: tuple,
+               out: _Outcome) -> None:
+    """Scenarios first, first + step, ... of the group's ``arrays`` into ``out``."""
+    params_by_kind, z0, s0, dt, n_steps, n_sub, delay = arrays
+    g.kernel.integrate_many(*(params_by_kind[k] for k in BLOCK_KINDS), z0, s0, dt, n_steps,
+                            n_sub, delay, first, step, control, out.status, out.steps,
+                            out.z_end, out.max_err, out.max_tilt)

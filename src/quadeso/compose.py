@@ -124,10 +124,27 @@ def _packed(fn, *args) -> np.ndarray:
     return rec
 
 
+_COMPOSITES: dict[tuple, tuple[tuple, np.ndarray]] = {}
+
+
 def _composite(dtype: np.dtype, parts: dict[str, np.ndarray]) -> np.ndarray:
+    """The record of ``dtype`` whose fields hold ``parts``, remembered for the same parts.
+
+    The parts are packed records, which nobody changes (see :func:`_packed`): the very same
+    ones give the remembered record, found by identity; the entry holds them, so their ids
+    stay theirs.
+    """
+    values = tuple(parts.values())
+    ids = (dtype, *map(id, values))
+    hit = _COMPOSITES.get(ids)
+    if hit is not None and all(a is b for a, b in zip(hit[0], values, strict=True)):
+        return hit[1]
     rec = np.zeros((), dtype=dtype)
     for name, part in parts.items():
         rec[name] = part
+    if len(_COMPOSITES) >= PACK_CACHE:
+        _COMPOSITES.clear()
+    _COMPOSITES[ids] = (values, rec)
     return rec
 
 

@@ -470,6 +470,37 @@ def integrate(pp1, pa1, ps1, pd1, pr1, pe1, pc1, z0, s0, dt, n_steps, n_sub, del
             max_tilt)
 
 
+@jit
+def integrate_many(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay, first, step,
+                   control, status, steps, z_end, max_err, max_tilt):
+    """Run scenarios ``first``, ``first + step``, ... of a batch's packed arrays in turn.
+
+    A worker thread of a batch calls this once for its share of a chunk: the whole share runs
+    without the GIL, so the threads do not wait on Python between scenarios (and the main
+    thread may pack the next chunk meanwhile).  Parameters are (m,)-arrays of each block's
+    records, ``z0`` (m, NZ), ``s0`` (m, NS), and per scenario ``dt``, ``n_steps``,
+    ``n_sub``, ``delay`` (m,).  Scenario i runs as :func:`integrate` with no time series,
+    reports its steps done in ``control[1 + i]`` and stops at the stop request
+    ``control[0]``; its status, steps done, final z, largest |R - y| per axis and largest
+    tilt go into ``status[i]``, ``steps[i]``, ``z_end[i]``, ``max_err[i]``, ``max_tilt[i]``.
+    Scenarios the stop request met before they started are left as they were.
+    """
+    rec = np.zeros((0, N_REC))
+    no_stride = np.int64(0)
+    for i in range(first, dt.shape[0], step):
+        if control[0] != 0:
+            break
+        code, done, _, zf, _, err, tilt = integrate(
+            pp[i:i + 1], pa[i:i + 1], ps[i:i + 1], pd[i:i + 1], pr[i:i + 1], pe[i:i + 1],
+            pc[i:i + 1], z0[i], s0[i], dt[i], n_steps[i], n_sub[i], delay[i], no_stride, rec,
+            control, i)
+        status[i] = code
+        steps[i] = done
+        copy_into(z_end[i], zf)
+        copy_into(max_err[i], err)
+        max_tilt[i] = tilt
+
+
 # Entry points called from Python take each block's parameters as a (1,)-array of its record,
 # as :func:`integrate` does.
 
