@@ -268,6 +268,11 @@ def test_interrupted_batch_keeps_finished_chunks():
     r = stopped.value.partial
     assert r.completed == 2
     assert list(r.status) == ["ok", "ok"] + ["not-run"] * 4
+    # what did not run has no metrics, what ran has its own
+    for metric in (r.iae, r.ise, r.itae, r.effort, r.max_abs, r.rms):
+        assert np.isnan(metric[2:]).all() and np.isfinite(metric[:2]).all()
+    assert np.isnan(r.max_tilt[2:]).all() and np.isnan(r.thrust_rms[2:]).all()
+    assert (r.max_tilt[:2] >= 0).all() and np.isfinite(r.thrust_rms[:2]).all()
 
 
 def test_a_varied_model_is_not_replaced_by_the_varied_plant():

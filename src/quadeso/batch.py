@@ -295,7 +295,7 @@ class BatchResult:
     ----------
     status : ndarray of str (N,)
         :class:`quadeso.status.Status` value of each scenario; ``"not-run"`` for scenarios an
-        interruption left undone.
+        interruption left undone (their metrics are NaN).
     t_stop : ndarray (N,)
         Time each scenario reached [s].
     iae, ise, itae, effort, max_abs, rms : ndarray (N, 4)
@@ -461,11 +461,15 @@ def _result(ends: _Ends) -> BatchResult:
         rms = np.sqrt(q["ise"] / t_stop[:, None])
         thrust_rms = np.sqrt(q["thrust_ise"] / t_stop)
     done = int(np.count_nonzero((status != st.NOT_RUN) & (status != st.INTERRUPTED)))
-    return BatchResult(status=names, t_stop=t_stop, iae=q["iae"].copy(), ise=q["ise"].copy(),
-                       itae=q["itae"].copy(), effort=q["effort"].copy(),
-                       max_abs=ends.max_err.copy(), rms=rms, dt=dt.copy(), completed=done,
+    # A scenario that did not run has no metrics: NaN, not the zeros it started from.
+    unrun = status == st.NOT_RUN
+    per_axis = {k: np.where(unrun[:, None], np.nan, v) for k, v in (
+        ("iae", q["iae"]), ("ise", q["ise"]), ("itae", q["itae"]), ("effort", q["effort"]),
+        ("max_abs", ends.max_err), ("rms", rms))}
+    return BatchResult(status=names, t_stop=t_stop, **per_axis, dt=dt.copy(), completed=done,
                        label=ends.labels.copy(), saturated_s=ends.saturated.copy(),
-                       max_tilt=ends.max_tilt.copy(), thrust_rms=thrust_rms)
+                       max_tilt=np.where(unrun, np.nan, ends.max_tilt),
+                       thrust_rms=np.where(unrun, np.nan, thrust_rms))
 
 
 def _run_group(g: _Group, idx: np.ndarray, ends: _Ends, bar: ProgressBar,
