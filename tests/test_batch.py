@@ -1,6 +1,7 @@
 """Batches: every scenario is a single scenario, checked and derived by the same code."""
 
 import math
+import sys
 import tracemalloc
 
 import numpy as np
@@ -287,3 +288,33 @@ def test_a_varied_model_is_not_replaced_by_the_varied_plant():
         compensate=False, model=PAPER_QUADROTOR),
         initial=InitialCondition(thrust=heavy.hover_thrust)))
     assert_same_metrics(out.metrics(0), single.metrics)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="packing processes are forked "
+                    "on Linux only")
+def test_scenarios_packed_in_processes_run_as_packed_in_one(monkeypatch):
+    import quadeso.batch as batch_module
+
+    base = experiment_config("hover", "sf-eso", duration=0.2)
+    rng = np.random.default_rng(3)
+    vary = {"disturbance.tx.terms[0].phase": rng.uniform(0, 2 * np.pi, 9),
+            "plant.mass": rng.uniform(0.4, 0.6, 9)}
+    here = run_batch(Batch(base, vary), chunk=2)
+    monkeypatch.setattr(batch_module, "PACK_PROCESSES_FROM", 4)
+    monkeypatch.setattr(batch_module, "BATCH_THREADS", 2)
+    pools = []
+    real = batch_module.multiprocessing.get_context
+
+    def spied(method):
+        pools.append(method)
+        return real(method)
+
+    monkeypatch.setattr(batch_module.multiprocessing, "get_context", spied)
+    forked = run_batch(Batch(base, vary), chunk=2)
+    assert pools == ["fork"]
+    for name in ("status", "t_stop", "iae", "ise", "effort", "max_abs", "max_tilt", "label"):
+        np.testing.assert_array_equal(getattr(forked, name), getattr(here, name), err_msg=name)
+    # the first refused scenario is the one named, whichever process found it
+    bad = dict(vary, **{"plant.mass": np.r_[vary["plant.mass"][:5], -1.0, 0.5, -2.0, 0.5]})
+    with pytest.raises(ConfigError, match=r"^scenario 5: plant.mass"):
+        run_batch(Batch(base, bad), chunk=2)

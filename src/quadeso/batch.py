@@ -18,9 +18,12 @@ changes one block re-checks and re-packs that block only.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import signal
+import sys
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -58,6 +61,11 @@ PACKED_SHARE = 4
 """A batch keeps the packed records of all its scenarios for the run when they need at most
 1/PACKED_SHARE of :func:`memory_budget`; a larger batch is checked first and packed again a
 chunk at a time."""
+
+PACK_PROCESSES_FROM = 16_384
+"""Scenarios from which a batch that changes something is built, checked and packed in
+worker processes, one per core, a chunk per task (on Linux, where they are forked from the
+calling process; elsewhere, and below this, in the calling process)."""
 
 MAX_SCENARIOS = 2**62
 """Most scenarios a batch may hold (its indices are 64-bit integers)."""
@@ -202,7 +210,8 @@ class _Group:
     0-d records afterwards costs about as much as building them).
     """
 
-    def __init__(self, kernel: Any, first: Any, capacity: int) -> None:
+    def __init__(self, comp: Composition, kernel: Any, first: Any, capacity: int) -> None:
+        self.comp = comp
         self.kernel = kernel
         self.index: list[int] = []
         self.params = {k: np.empty(capacity, dtype=first.params[k].dtype) for k in BLOCK_KINDS}
@@ -265,7 +274,7 @@ def _pack_range(batch: Batch, start: int, stop: int,
         comp = composition(sc)
         kernel = kernel_for(comp)
         packed = pack(sc, kernel, copy=False, comp=comp)
-        group = _Group(kernel, packed, stop - start)
+        group = _Group(comp, kernel, packed, stop - start)
         group.fill(sc, packed, range(start, stop))
         if on_scenario is not None:
             on_scenario(stop - start)
@@ -280,11 +289,60 @@ def _pack_range(batch: Batch, start: int, stop: int,
         except ConfigError as err:
             raise ConfigError(f"scenario {i}: {err}") from None
         if group is None:
-            group = groups[comp] = _Group(kernel, packed, stop - start)
+            group = groups[comp] = _Group(comp, kernel, packed, stop - start)
         group.add(i, sc, packed)
         if on_scenario is not None:
             on_scenario(1)
     return list(groups.values())
+
+
+def _checked_chunks(batch: Batch, starts: range, chunk: int,
+                    advance: Callable[[int], None]) -> Iterator[list[_Group]]:
+    """The packed groups of each chunk of ``batch``, in order (``advance(k)``: k more done).
+
+    Building, checking and packing is Python, one core's work; a large batch that changes
+    something spreads its chunks over one forked process per core.  A chunk's ConfigError
+    (which names its scenario) is raised when its turn comes, so the first refused scenario
+    is the one reported, as in one process.
+    """
+    n = len(batch)
+    procs = BATCH_THREADS if (batch.vary and n >= PACK_PROCESSES_FROM and BATCH_THREADS > 1
+                              and sys.platform.startswith("linux")) else 0
+    if not procs:
+        for s in starts:
+            yield _pack_range(batch, s, min(n, s + chunk), advance)
+        return
+    pool = multiprocessing.get_context("fork").Pool(procs, _pack_worker_init, (batch,))
+    try:
+        for groups in pool.imap(_pack_worker, [(s, min(n, s + chunk)) for s in starts]):
+            for g in groups:
+                g.kernel = kernel_for(g.comp)
+            advance(sum(len(g.index) for g in groups))
+            yield groups
+        pool.close()
+    finally:
+        pool.terminate()  # at once on an error or Ctrl-C; after close(), once all is done
+        pool.join()
+
+
+_WORKER_BATCH: list[Batch] = []
+
+
+def _pack_worker_init(batch: Batch) -> None:
+    """In a packing process: the batch is this process's; Ctrl-C is the caller's to handle."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _WORKER_BATCH[:] = [batch]
+
+
+def _pack_worker(span: tuple[int, int]) -> list[_Group]:
+    """In a packing process: the groups of scenarios span[0]..span[1]-1, ready to send."""
+    groups = _pack_range(_WORKER_BATCH[0], *span)
+    for g in groups:
+        m = len(g.index)
+        g.kernel = None  # a module: the caller loads it again (already loaded there)
+        g.params = {k: v[:m] for k, v in g.params.items()}  # only the rows in use travel
+        g.z0, g.s0 = g.z0[:m], g.s0[:m]
+    return groups
 
 
 @dataclass(frozen=True)
@@ -382,8 +440,7 @@ def run_batch(batch: Batch, *, chunk: int = DEFAULT_CHUNK,
     kept: list[list[_Group]] = []
     keep = True
     try:
-        for s in starts:
-            groups = _pack_range(batch, s, min(n, s + chunk), checking.advance)
+        for groups in _checked_chunks(batch, starts, chunk, checking.advance):
             if keep:
                 kept.append(groups)
                 size = sum(g.nbytes for g in groups) * max(1, len(starts))
