@@ -319,3 +319,21 @@ def test_a_stiff_solve_ivp_run_on_the_cli_ends_in_one_line_naming_the_compiled_e
     assert lines[0].startswith("quadeso simulate: error: stopped at t = ")
     for words in ("20,000 right-hand-side evaluations", "--engine compiled"):
         assert words in lines[0], lines[0]
+
+
+def test_the_bench_states_how_much_slower_short_runs_are():
+    from quadeso.bench import _short_run_slowdown, format_table
+
+    batch = {"1000": {"scenario_steps_per_s": 9e5, "seconds": 1.0, "scenario_duration_s": 5.0,
+                      "runs_per_s": 90.0, "failed": 0, "failures": []},
+             "10000": {"scenario_steps_per_s": 8e5, "seconds": 10.0,
+                       "scenario_duration_s": 5.0, "runs_per_s": 80.0, "failed": 0,
+                       "failures": []}}
+    probe = {"n": 100, "steps_per_s": 2e5, "peak_rss_bytes": 2**20,
+             "rss_before_batch_bytes": 2**20, "input_bytes": 0}
+    assert _short_run_slowdown(batch, probe) == 4.0  # against the largest batch, not the first
+    data = {"scenario": "s", "single_s": {}, "iae_x": {}, "ratio_to_compiled": {},
+            "ns_per_rk4_step": {}, "throughput": {}, "batch": batch, "memory_probe": probe,
+            "process_simulate_s": 1.0, "short_run_slowdown": 4.0}
+    assert "0.20 M scenario-steps/s, 4.0x fewer than the batch of 10000 above" in format_table(
+        data)

@@ -233,6 +233,7 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
                     "python": sys.version.split()[0], "processor": platform.processor()},
         "process_simulate_s": process_s,
         "memory_probe": probe,
+        "short_run_slowdown": _short_run_slowdown(batch, probe),
         "single_s": single,
         "ratio_to_compiled": {k: v / single["compiled"] for k, v in single.items()},
         "ns_per_rk4_step": {k: v / n_steps * 1e9 for k, v in single.items()},
@@ -244,6 +245,12 @@ def run_benchmark(quick: bool = False, dt: float = DEFAULT_DT,
         "peak_numpy_bytes": memory,
         "max_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
     }
+
+
+def _short_run_slowdown(batch: dict, probe: dict) -> float:
+    """Throughput of the largest random-phase batch row over that of the short runs."""
+    largest = batch[max(batch, key=int)]
+    return largest["scenario_steps_per_s"] / probe["steps_per_s"]
 
 
 def format_table(data: dict) -> str:
@@ -280,7 +287,9 @@ def format_table(data: dict) -> str:
               f"{probe['peak_rss_bytes'] / 2**20:.0f} MiB (before the batch "
               f"{probe['rss_before_batch_bytes'] / 2**20:.0f} MiB; varied fields "
               f"{probe['input_bytes'] / 2**20:.0f} MiB); "
-              f"{probe['steps_per_s'] / 1e6:.2f} M scenario-steps/s.",
+              f"{probe['steps_per_s'] / 1e6:.2f} M scenario-steps/s, "
+              f"{data['short_run_slowdown']:.1f}x fewer than the batch of "
+              f"{max(data['batch'], key=int)} above.",
               f"A whole `quadeso simulate` process (one 50 s run, compiled core cached): "
               f"{data['process_simulate_s']:.2f} s."]
     for b in data["batch"].values():
