@@ -314,6 +314,15 @@ def test_scenarios_packed_in_processes_run_as_packed_in_one(monkeypatch):
     assert pools == ["fork"]
     for name in ("status", "t_stop", "iae", "ise", "effort", "max_abs", "max_tilt", "label"):
         np.testing.assert_array_equal(getattr(forked, name), getattr(here, name), err_msg=name)
+    # a daemonic process (a study's worker) may not start processes: it packs them itself
+    monkeypatch.setattr(batch_module.multiprocessing.current_process(), "daemon", True,
+                        raising=False)
+    pools.clear()
+    in_worker = run_batch(Batch(base, vary), chunk=2)
+    assert pools == [] and np.array_equal(in_worker.iae, here.iae)
+    monkeypatch.undo()
+    monkeypatch.setattr(batch_module, "PACK_PROCESSES_FROM", 4)
+    monkeypatch.setattr(batch_module, "BATCH_THREADS", 2)
     # the first refused scenario is the one named, whichever process found it
     bad = dict(vary, **{"plant.mass": np.r_[vary["plant.mass"][:5], -1.0, 0.5, -2.0, 0.5]})
     with pytest.raises(ConfigError, match=r"^scenario 5: plant.mass"):

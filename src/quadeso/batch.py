@@ -306,8 +306,11 @@ def _checked_chunks(batch: Batch, starts: range, chunk: int,
     is the one reported, as in one process.
     """
     n = len(batch)
+    # A daemonic process (a Dask or multiprocessing worker running a study's chunk) may not
+    # start processes of its own.
     procs = BATCH_THREADS if (batch.vary and n >= PACK_PROCESSES_FROM and BATCH_THREADS > 1
-                              and sys.platform.startswith("linux")) else 0
+                              and sys.platform.startswith("linux")
+                              and not multiprocessing.current_process().daemon) else 0
     if not procs:
         for s in starts:
             yield _pack_range(batch, s, min(n, s + chunk), advance)
