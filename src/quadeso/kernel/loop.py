@@ -475,9 +475,9 @@ def integrate_many(pp, pa, ps, pd, pr, pe, pc, z0, s0, dt, n_steps, n_sub, delay
                    control, status, steps, z_end, max_err, max_tilt):
     """Run scenarios ``first``, ``first + step``, ... of a batch's packed arrays in turn.
 
-    A worker thread of a batch calls this once for its share of a chunk: the whole share runs
-    without the GIL, so the threads do not wait on Python between scenarios (and the main
-    thread may pack the next chunk meanwhile).  Parameters are (m,)-arrays of each block's
+    A worker thread of a batch calls this once for its share of a group of packed scenarios:
+    the whole share runs without the GIL, so the threads do not wait on Python between
+    scenarios.  Parameters are (m,)-arrays of each block's
     records, ``z0`` (m, NZ), ``s0`` (m, NS), and per scenario ``dt``, ``n_steps``,
     ``n_sub``, ``delay`` (m,).  Scenario i runs as :func:`integrate` with no time series,
     reports its steps done in ``control[1 + i]`` and stops at the stop request
