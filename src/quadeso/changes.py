@@ -122,7 +122,6 @@ _PLAIN_HINTS = (float, int, str, bool)
 
 
 @functools.cache
-@functools.cache
 def _init_fields(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls) if f.init)
 

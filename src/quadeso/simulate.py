@@ -362,10 +362,8 @@ def _integrate_ivp(scenario: Scenario, kernel, packed, method: str, rtol: float,
     rows[:, :kernel.NZ] = z
     sig = rows[:, kernel.REC_SIG:]
     empty = np.zeros(0)
-    sig_now = np.zeros(kernel.N_SIG)
-    for i in range(len(t)):
-        kernel.evaluate(float(t[i]), z[i], empty, *args, buf, sig_now)
-        sig[i] = sig_now
+    for i in range(len(t)):  # a row's signals are contiguous: evaluate writes them in place
+        kernel.evaluate(float(t[i]), z[i], empty, *args, buf, sig[i])
     if len(t):
         ref = sig[:, kernel.SIG_REF:kernel.SIG_REF + 4]
         x = z[:, :kernel.NP]
