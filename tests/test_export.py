@@ -64,6 +64,7 @@ def built(scenario, tmp_path, precision="float64"):
 CASES = {
     "paper hover SF-ESO": lambda: paper("hover"),
     "paper circle SF-ESO": lambda: paper("circle"),
+    "paper hover SF-ESO, ESO from the true state": lambda: paper("hover", eso_init="true"),
     "realistic hover PID": lambda: realistic("pid"),
     "realistic circle ADRC": lambda: realistic("adrc", "circle"),
     "realistic hover SF-ESO 20 rad/s": lambda: realistic(

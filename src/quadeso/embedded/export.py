@@ -31,6 +31,7 @@ import numpy as np
 
 from quadeso.embedded.translate import Array, Record, Scalar, TranslationError, Translator
 from quadeso.errors import ConfigError
+from quadeso.validation import check_enum
 
 
 class Precision(StrEnum):
@@ -128,14 +129,13 @@ def generate(scenario: Any, precision: Precision | str = Precision.FLOAT64) -> C
     """
     from quadeso import __version__
     from quadeso import status as st
-    from quadeso.compose import composition, initial_states, pack
+    from quadeso.compose import composition, pack
     from quadeso.kernel.build import kernel_for
 
     try:
-        precision = Precision(precision)
-    except ValueError:
-        raise ExportError(f"precision must be one of {[p.value for p in Precision]}, got "
-                          f"{precision!r}") from None
+        precision = check_enum("precision", precision, Precision)
+    except ConfigError as err:  # refused as every export refusal is
+        raise ExportError(str(err)) from None
     check_exportable(scenario)
     comp = composition(scenario)
     kernel = kernel_for(comp)
@@ -194,8 +194,9 @@ def generate(scenario: Any, precision: Precision | str = Precision.FLOAT64) -> C
     except TranslationError as err:
         raise ExportError(f"{scenario.label} does not export: {err}") from None
 
-    packed = pack(scenario)
-    _, s0 = initial_states(scenario)
+    # The loop's own initial discrete state: with init "true", the ESO starts from the plant.
+    packed = pack(scenario, kernel, copy=False, comp=comp)
+    s0 = packed.s0
     rec = np.zeros((), dtype=params_dt)
     rec["control"] = packed.params["control"]
     rec["estimation"] = packed.params["estimation"]
