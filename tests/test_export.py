@@ -11,7 +11,9 @@ Bounds stated here (measured in brackets, on this suite's runs):
   host's [6e-17].
 """
 
+import json
 import math
+import re
 import shutil
 import sys
 import textwrap
@@ -33,7 +35,7 @@ from quadeso.embedded.sil import (
     write_manifest,
 )
 from quadeso.embedded.targets import check_export, cross_build, replay_on
-from quadeso.embedded.translate import Array, Record, Scalar, TranslationError, Translator
+from quadeso.embedded.translate import Array, Scalar, TranslationError, Translator
 from quadeso.experiments import experiment_config
 from quadeso.simulate import simulate
 
@@ -292,7 +294,6 @@ def test_records_are_structs_with_the_numpy_layout(tmp_path):
     assert tr.structs.mirror(dt).itemsize == dt.itemsize
     f32 = Translator("float").structs
     assert f32.mirror(dt).itemsize == 8 + 8 + 24  # float fields, int64 aligned to 8
-    assert Record(dt) == Record(dt)
 
 
 def test_manifest_round_trip_and_cli(tmp_path, capsys):
@@ -317,6 +318,7 @@ def test_cli_check_reports_and_passes(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "largest |state difference| against the compiled loop: 0" in text
     assert "ns per step" in text and "passed" in text
+    assert json.loads(text.strip().splitlines()[-1])["max_state_difference"] == 0.0
 
 
 def test_cortex_m4f_build_or_its_reason(tmp_path):
@@ -359,6 +361,6 @@ def test_simulate_runs_an_export_folder(tmp_path, capsys):
     assert main(["simulate", "--controller-code", str(out), "--duration", "0.5"]) == 0
     text = capsys.readouterr().out
     assert "C step (float64): completed at t = 0.5 s" in text
-    assert "largest |state difference| 0" in text
+    assert re.search(r"largest \|state difference\| 0\n", text)
     assert main(["simulate", "--controller-code", str(out), "--controller", "adrc"]) == 2
     assert "--controller would change it" in capsys.readouterr().err

@@ -79,7 +79,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from quadeso.embedded.targets import check_export
 
-    report, _, _ = compute(out, lambda: check_export(args.out, scenario, code))
+    # Ctrl-C during the check ends the command (130); the written folder stays.
+    report, _, _ = compute(out, lambda: check_export(args.out, scenario, code),
+                           keep_partial=False)
     print(report.format())
     if args.json:
         print(json.dumps(report.to_dict()))

@@ -60,7 +60,7 @@ def add_memory_budget(p: argparse.ArgumentParser) -> None:
 def run_code(args: argparse.Namespace) -> int:
     """``--controller-code DIR``: the exported scenario with the folder's C step."""
     from quadeso.cli.common import compute, print_metrics
-    from quadeso.embedded.sil import load_export, simulate_with_code
+    from quadeso.embedded.sil import load_export, simulate_with_code, state_difference
     from quadeso.simulate import simulate
 
     defaults = build_defaults()
@@ -78,12 +78,10 @@ def run_code(args: argparse.Namespace) -> int:
     print_metrics(result, f"{args.controller_code} / {result.label} / C step "
                           f"({controller.code.precision.value}): {result.message} "
                           f"({elapsed:.3f} s)")
-    loop = simulate(scenario)
-    n = min(len(loop.t), len(result.t))
-    if n:
-        diff = abs(result.states[:n] - loop.states[:n]).max()
+    if not code:  # an interrupted run is not compared
+        loop = simulate(scenario)
         print(f"against the compiled loop ({loop.message}): largest |state difference| "
-              f"{diff:.3g}")
+              f"{state_difference(result, loop):.3g}")
     return finish_run("simulate", result, code, elapsed, args.json)
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -158,6 +159,17 @@ def load_export(folder: str | Path, cc: str | None = None) -> tuple[Any, CContro
     return scenario, CController(compile_library(folder, cc), code)
 
 
+def state_difference(a: Any, b: Any) -> float:
+    """Largest |state difference| of two runs of one scenario, grid point by grid point.
+
+    inf when the runs stored different numbers of points (one stopped earlier), NaN when
+    neither stored any.
+    """
+    if len(a.t) != len(b.t):
+        return math.inf
+    return float(np.abs(a.states - b.states).max()) if len(a.t) else math.nan
+
+
 def simulate_with_code(scenario: Any, controller: CController, progress: Any = None,
                        recorder: tuple[list, list] | None = None):
     """Run ``scenario`` with ``controller`` (C) as its controller and estimator.
@@ -241,5 +253,6 @@ __all__ = [
     "compiler",
     "load_export",
     "simulate_with_code",
+    "state_difference",
     "write_manifest",
 ]

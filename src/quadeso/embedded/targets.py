@@ -283,7 +283,12 @@ class CheckReport:
 def check_export(folder: str | Path, scenario: Any, code: ControllerCode,
                  cross: bool = True) -> CheckReport:
     """Build, run in the loop against the compiled loop, time, cross-build and replay."""
-    from quadeso.embedded.sil import CController, compile_library, simulate_with_code
+    from quadeso.embedded.sil import (
+        CController,
+        compile_library,
+        simulate_with_code,
+        state_difference,
+    )
     from quadeso.simulate import simulate
 
     folder = Path(folder)
@@ -294,10 +299,7 @@ def check_export(folder: str | Path, scenario: Any, code: ControllerCode,
     sil = simulate_with_code(scenario, controller, recorder=(inputs, outputs))
     seconds = time.perf_counter() - start
     loop = simulate(scenario)
-    n = min(len(sil.t), len(loop.t))
-    diff = float(np.abs(sil.states[:n] - loop.states[:n]).max()) if n else math.nan
-    if len(sil.t) != len(loop.t):
-        diff = math.inf
+    diff = state_difference(sil, loop)
     report = CheckReport(label=code.label, precision=code.precision.value,
                          duration=scenario.duration, samples=len(inputs),
                          max_state_difference=diff,
