@@ -35,6 +35,7 @@ from quadeso.embedded.export import (
     copy_record,
     interface_sizes,
 )
+from quadeso.output import atomic_write
 
 LIBRARY_STEM = "libquadeso_controller"
 MANIFEST = "quadeso_export.json"
@@ -73,16 +74,17 @@ def compile_library(folder: str | Path, cc: str | None = None) -> Path:
     out = folder / f"{LIBRARY_STEM}_{digest.hexdigest()[:16]}.so"
     if out.is_file():
         return out
-    part = out.with_suffix(f".{os.getpid()}.part")
-    cmd = [cc, *STRICT_FLAGS, *HOST_FLAGS, "-o", str(part), SOURCE, PARAMS, "-lm"]
-    done = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
-    if done.returncode != 0:
-        part.unlink(missing_ok=True)
-        lines = (done.stderr or done.stdout).strip().splitlines()
-        raise ExportError(f"{Path(cc).name} could not build {folder}: "
-                          + (lines[0] if lines else f"exit code {done.returncode}"))
-    os.replace(part, out)
-    return out
+
+    def build(tmp: Path) -> None:
+        cmd = [cc, *STRICT_FLAGS, *HOST_FLAGS, "-o", str(tmp), SOURCE, PARAMS, "-lm"]
+        done = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
+        if done.returncode != 0:
+            lines = (done.stderr or done.stdout).strip().splitlines()
+            raise ExportError(f"{Path(cc).name} could not build {folder}: "
+                              + (lines[0] if lines else f"exit code {done.returncode}"))
+
+    # The library appears under its name complete or not at all (also on Ctrl-C).
+    return atomic_write(out, build)
 
 
 class CController:

@@ -256,8 +256,7 @@ class Translator:
         while c_fn in taken:
             n += 1
             c_fn = f"{base}_{n}"
-        where = f"{inspect.getsourcefile(py)}:{inspect.getsourcelines(py)[1]}"
-        body = _FunctionBody(self, py, fdef, env, arg_types, where, c_fn)
+        body = _FunctionBody(self, py, fdef, env, arg_types, c_fn)
         func = body.translate()
         self.functions[key] = func
         self.order.append(func)
@@ -358,12 +357,11 @@ class _FunctionBody:
     """The translation of one function body for one set of argument types."""
 
     def __init__(self, tr: Translator, py: Any, fdef: ast.FunctionDef, env: dict, arg_types,
-                 where: str, c_fn: str) -> None:
+                 c_fn: str) -> None:
         self.tr = tr
         self.py = py
         self.fdef = fdef
         self.env = env
-        self.where = where
         self.c_fn = c_fn
         self.line0 = inspect.getsourcelines(py)[1] - 1
         sig = inspect.signature(py)
@@ -385,16 +383,16 @@ class _FunctionBody:
 
     # -- driver --------------------------------------------------------------------------------
     def translate(self) -> Function:
-        previous = None
         for _ in range(4):  # until the local types settle
             self.lines = []
             self.depth = 1
             self.temps = 0
             known = dict(self.locals)
             self.block(self.fdef.body)
-            if self.locals == known and previous is not None:
+            if self.locals == known:
                 break
-            previous = known
+        else:
+            raise self.error(self.fdef, "the types of its locals do not settle")
         decls = []
         for name, t in self.locals.items():
             if name in self.owned:
