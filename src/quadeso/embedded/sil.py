@@ -57,6 +57,12 @@ def compiler() -> str:
                       "software-in-the-loop run")
 
 
+def first_error(done: subprocess.CompletedProcess, default: str) -> str:
+    """The first line a failed compiler run printed (errors, else output), or ``default``."""
+    lines = (done.stderr or done.stdout).strip().splitlines()
+    return lines[0] if lines else default
+
+
 def compile_library(folder: str | Path, cc: str | None = None) -> Path:
     """Build the export in ``folder`` into ``folder/libquadeso_controller_HASH.so``.
 
@@ -79,9 +85,8 @@ def compile_library(folder: str | Path, cc: str | None = None) -> Path:
         cmd = [cc, *STRICT_FLAGS, *HOST_FLAGS, "-o", str(tmp), SOURCE, PARAMS, "-lm"]
         done = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
         if done.returncode != 0:
-            lines = (done.stderr or done.stdout).strip().splitlines()
             raise ExportError(f"{Path(cc).name} could not build {folder}: "
-                              + (lines[0] if lines else f"exit code {done.returncode}"))
+                              + first_error(done, f"exit code {done.returncode}"))
 
     # The library appears under its name complete or not at all (also on Ctrl-C).
     return atomic_write(out, build)

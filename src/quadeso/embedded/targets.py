@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from quadeso.embedded.export import PARAMS, SOURCE, ControllerCode, Precision
-from quadeso.embedded.sil import STRICT_FLAGS
+from quadeso.embedded.sil import STRICT_FLAGS, first_error
 
 TARGETS: dict[str, dict[str, Any]] = {
     "cortex-m4f": {"cc": "arm-none-eabi-gcc", "size": "arm-none-eabi-size",
@@ -79,8 +79,7 @@ def cross_build(folder: str | Path, target: str) -> TargetBuild:
             done = subprocess.run([cc, *STRICT_FLAGS, *spec["flags"], "-c", name, "-o",
                                    str(obj)], cwd=folder, capture_output=True, text=True)
             if done.returncode != 0:
-                lines = (done.stderr or done.stdout).strip().splitlines()
-                return TargetBuild(target, False, reason=lines[0] if lines else "failed")
+                return TargetBuild(target, False, reason=first_error(done, "failed"))
             objects.append(str(obj))
         done = subprocess.run([size, *objects], capture_output=True, text=True)
     totals = [0, 0, 0]
@@ -157,10 +156,7 @@ def _harness(folder: Path, cc: str, flags: tuple[str, ...], exe: Path) -> str | 
     done = subprocess.run([cc, "-std=gnu99", *flags, "-I", str(folder), "-o", str(exe),
                            str(src), str(folder / SOURCE), str(folder / PARAMS), "-lm"],
                           capture_output=True, text=True)
-    if done.returncode != 0:
-        lines = (done.stderr or done.stdout).strip().splitlines()
-        return lines[0] if lines else "failed"
-    return None
+    return first_error(done, "failed") if done.returncode != 0 else None
 
 
 def host_timing(folder: str | Path, steps: int = 200_000) -> float:
@@ -233,13 +229,24 @@ class CheckReport:
                     if self.iae_loop[a] > 0), default=0.0)
 
     @property
-    def passed(self) -> bool:
-        """float64: the states within :data:`FLOAT64_BOUND`; float32: IAE within 1 %."""
+    def failure(self) -> str | None:
+        """Why the check failed, or None.
+
+        float64 needs the states within :data:`FLOAT64_BOUND`, float32 the IAE within
+        :data:`FLOAT32_IAE`, both the status of the compiled loop.
+        """
         if self.status_code != self.status_loop:
-            return False
+            return "the status differs"
         if self.precision == Precision.FLOAT64.value:
-            return self.max_state_difference <= FLOAT64_BOUND
-        return self.iae_change <= FLOAT32_IAE
+            return (None if self.max_state_difference <= FLOAT64_BOUND else
+                    f"beyond the bound ({FLOAT64_BOUND:g} on states)")
+        return None if self.iae_change <= FLOAT32_IAE else (
+            f"IAE changed by more than {FLOAT32_IAE:.0%}")
+
+    @property
+    def passed(self) -> bool:
+        """Whether the check passed (see :attr:`failure`)."""
+        return self.failure is None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (JSON)."""
@@ -272,11 +279,7 @@ class CheckReport:
                              f"{self.replay['max_difference']:.3g}")
             else:
                 lines.append(f"  armhf replay skipped: {self.replay.get('reason')}")
-        lines.append("  passed" if self.passed else "  FAILED: " + (
-            "the status differs" if self.status_code != self.status_loop else
-            f"beyond the bound ({FLOAT64_BOUND:g} on states)"
-            if self.precision == Precision.FLOAT64.value else
-            f"IAE changed by more than {FLOAT32_IAE:.0%}"))
+        lines.append("  passed" if self.passed else f"  FAILED: {self.failure}")
         return "\n".join(lines)
 
 
